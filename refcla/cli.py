@@ -27,6 +27,53 @@ def _cmd_memory(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_value(text: str) -> object:
+    import json
+
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    import json
+
+    from refcla.train import DivergenceError, TrainConfig, Trainer
+
+    if args.resume:
+        trainer = Trainer.resume(args.resume)
+        out = args.out or str(__import__("pathlib").Path(args.resume).parent)
+    else:
+        fields: dict = {}
+        if args.config:
+            with open(args.config) as fh:
+                fields.update(json.load(fh))
+        for name in ("task", "scheme", "capacity", "steps", "seed", "phi", "dtype"):
+            value = getattr(args, name)
+            if value is not None:
+                fields[name] = value
+        for item in args.set or []:
+            key, sep, value = item.partition("=")
+            if not sep:
+                raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+            fields[key.replace("-", "_")] = _parse_value(value)
+        config = TrainConfig.from_dict(fields)
+        config.validate()
+        out = args.out or (
+            f"runs/{config.task}-{config.scheme}-N{config.resolved_capacity()}-seed{config.seed}"
+        )
+        trainer = Trainer(config)
+    try:
+        summary = trainer.run(out, progress=not args.no_progress)
+    except DivergenceError as exc:
+        print(f"refcla train: diverged: {exc}; last good checkpoint kept in {out}", file=sys.stderr)
+        return 3
+    print(json.dumps(summary, indent=2))
+    print(f"results in {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``refcla`` command."""
     parser = argparse.ArgumentParser(
@@ -35,6 +82,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"refcla {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("train", help="train DDPG with a replay scheme (Algorithm 1)")
+    p.add_argument("--task", choices=TASKS, default=None, help="default: inverted_pendulum")
+    p.add_argument("--scheme", choices=SCHEMES, default=None, help="default: per+cla")
+    p.add_argument("--capacity", type=int, default=None, help="buffer size N (task default)")
+    p.add_argument("--steps", type=int, default=None, help="environment steps (default 50000)")
+    p.add_argument("--seed", type=int, default=None, help="root seed (default 0)")
+    p.add_argument("--phi", type=float, default=None, help="CLA segmentation fraction φ")
+    p.add_argument("--dtype", choices=("float64", "float32"), default=None)
+    p.add_argument("--out", default=None, help="output folder (default runs/...)")
+    p.add_argument("--config", default=None, help="JSON file of TrainConfig fields")
+    p.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="any TrainConfig field, repeatable"
+    )
+    p.add_argument("--resume", default=None, help="continue from a checkpoint file")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("memory", help="Eq. (10) and Table I memory accounting")
     p.add_argument("--task", choices=TASKS, default="inverted_double_pendulum")
