@@ -64,7 +64,14 @@ import numpy as np
 from numba import njit
 
 from refcla.lifetime import LifetimeTracker
-from refcla.sumtree import tree_argmin, tree_set_one, tree_size, tree_swap
+from refcla.sumtree import (
+    tree_argmin,
+    tree_descend,
+    tree_fix_paths,
+    tree_set_one,
+    tree_size,
+    tree_swap,
+)
 
 __all__ = ["Batch", "BetaSchedule", "PrioritizedReplay", "replay_sample", "replay_update"]
 
@@ -74,6 +81,8 @@ _BAD_UNIFORM = 1
 _BAD_INDEX = 2
 _BAD_TD = 3
 _BAD_MASS = 4
+_INT64 = np.dtype(np.int64)
+_FLOAT64 = np.dtype(np.float64)
 
 
 @njit(cache=True)
@@ -110,19 +119,11 @@ def replay_sample(
         if not (u >= 0.0 and u < 1.0):
             return 1
     total = sums[1]
-    # Alg. 1 l. 14: one query per equal-mass stratum, searched in the sum tree.
+    # Alg. 1 l. 14: one query per equal-mass stratum, searched in the sum tree
+    # (out_prob holds the queries, then the remainders, until Eq. (7) overwrites it).
     for k in range(K):
-        q = (k + uniforms[k]) * total / K
-        node = 1
-        while node < size:
-            left = 2 * node
-            left_mass = sums[left]
-            if (q < left_mass) or not (sums[left + 1] > 0.0):
-                node = left
-            else:
-                q -= left_mass
-                node = left + 1
-        out_idx[k] = node - size
+        out_prob[k] = (k + uniforms[k]) * total / K
+    tree_descend(sums, size, out_prob, out_idx)
     # Eq. (7) for the sampled transitions, and the smallest mass for Eq. (8).
     m_min = mins[1]
     if not global_norm:
@@ -161,6 +162,8 @@ def replay_update(sums, mins, size, p, max_p, n_filled, indices, td_errors, alph
     value, and ``max_p[0]`` becomes the maximum of itself and every p assigned.
     """
     K = indices.shape[0]
+    masses = np.empty(K, dtype=np.float64)
+    nodes = np.empty(K, dtype=np.int64)
     for k in range(K):
         j = indices[k]
         if j < 0 or j >= n_filled:
@@ -171,6 +174,7 @@ def replay_update(sums, mins, size, p, max_p, n_filled, indices, td_errors, alph
         m = (abs(d) + eps) ** alpha
         if not (m > 0.0 and m <= m_max):
             return 4
+        masses[k] = m
     top = max_p[0]
     for k in range(K):
         j = indices[k]
@@ -178,7 +182,12 @@ def replay_update(sums, mins, size, p, max_p, n_filled, indices, td_errors, alph
         p[j] = pk
         if pk > top:
             top = pk
-        tree_set_one(sums, mins, size, j, pk**alpha)
+        m = masses[k]
+        node = size + j
+        sums[node] = m
+        mins[node] = m
+        nodes[k] = node
+    tree_fix_paths(sums, mins, size, nodes)
     max_p[0] = top
     return 0
 
@@ -486,23 +495,25 @@ class PrioritizedReplay:
 
     # ------------------------------------------------------------------ sampling
     def _check_beta(self, beta: object) -> float:
-        if not _is_real(beta):
+        if type(beta) is not float and not _is_real(beta):
             raise TypeError(f"beta must be a real number in [0, 1], got {type(beta).__name__}")
         if not 0.0 <= beta <= 1.0:
             raise ValueError(f"beta must lie in [0, 1], got {beta}")
         return float(beta)
 
     def _draw(self, uniforms: np.ndarray, beta: float) -> Batch:
+        # Fresh output arrays on every call: a Batch never aliases another one.
         K = uniforms.shape[0]
         dt = self.dtype
-        idx = np.empty(K, dtype=np.int64)
-        w = np.empty(K, dtype=dt)
-        prob = np.empty(K, dtype=np.float64)
-        obs = np.empty((K, self.obs_dim), dtype=dt)
-        act = np.empty((K, self.act_dim), dtype=dt)
-        rew = np.empty(K, dtype=dt)
-        nxt = np.empty((K, self.obs_dim), dtype=dt)
-        done = np.empty(K, dtype=np.bool_)
+        empty = np.empty
+        idx = empty(K, np.int64)
+        w = empty(K, dt)
+        prob = empty(K, np.float64)
+        obs = empty((K, self.obs_dim), dt)
+        act = empty((K, self.act_dim), dt)
+        rew = empty(K, dt)
+        nxt = empty((K, self.obs_dim), dt)
+        done = empty(K, np.bool_)
         code = replay_sample(
             self._sums,
             self._mins,
@@ -532,19 +543,20 @@ class PrioritizedReplay:
     def sample(self, batch_size: int, rng: np.random.Generator, beta: float) -> Batch:
         """Draw a stratified mini-batch of ``batch_size`` transitions with IS weights.
 
-        One uniform per stratum is drawn from ``rng`` (``rng.random(batch_size)``) and
-        passed to ``sample_from_uniforms``. The same transition can appear more than once.
+        One uniform per stratum is drawn from ``rng`` (``rng.random(batch_size)``), then
+        the call is ``sample_from_uniforms`` with those draws. The same transition can
+        appear more than once. Invalid arguments raise before any draw is taken.
         """
-        if not _is_int(batch_size):
+        if type(batch_size) is not int and not _is_int(batch_size):
             raise TypeError(f"batch_size must be an int >= 1, got {type(batch_size).__name__}")
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        b = self._check_beta(beta)
+        beta = self._check_beta(beta)
         if self._size == 0:
             raise ValueError("cannot sample from an empty buffer (size == 0); add first")
-        return self._draw(rng.random(int(batch_size)), b)
+        return self._draw(rng.random(int(batch_size)), beta)
 
     def sample_from_uniforms(self, uniforms: object, beta: float) -> Batch:
         """Stratified sample with the draws given: query k is (k + u_k) * total / K.
@@ -556,10 +568,10 @@ class PrioritizedReplay:
             raise TypeError(f"uniforms must be real numbers in [0, 1), got dtype {u.dtype}")
         if u.ndim != 1 or u.shape[0] < 1:
             raise ValueError(f"uniforms must be a 1-D array of length >= 1, got shape {u.shape}")
-        b = self._check_beta(beta)
+        beta = self._check_beta(beta)
         if self._size == 0:
             raise ValueError("cannot sample from an empty buffer (size == 0); add first")
-        return self._draw(np.ascontiguousarray(u, dtype=np.float64), b)
+        return self._draw(np.ascontiguousarray(u, dtype=np.float64), beta)
 
     # ------------------------------------------------------------------ priorities
     def update_priorities(self, indices: object, td_errors: object) -> None:
@@ -572,19 +584,21 @@ class PrioritizedReplay:
         leaf, and every occurrence counts for the historical maximum. On any error
         nothing changes.
         """
-        idx = np.asarray(indices)
-        td = np.asarray(td_errors)
-        if idx.dtype.kind not in "iu":
-            raise TypeError(f"indices must be integers, got dtype {idx.dtype}")
-        if td.dtype.kind not in "iuf":
-            raise TypeError(f"td_errors must be real numbers, got dtype {td.dtype}")
+        idx = indices if type(indices) is np.ndarray else np.asarray(indices)
+        td = td_errors if type(td_errors) is np.ndarray else np.asarray(td_errors)
+        if idx.dtype is not _INT64:
+            if idx.dtype.kind not in "iu":
+                raise TypeError(f"indices must be integers, got dtype {idx.dtype}")
+            idx = idx.astype(np.int64)  # uint64 beyond int64 wraps negative: rejected below
+        if td.dtype is not _FLOAT64:
+            if td.dtype.kind not in "iuf":
+                raise TypeError(f"td_errors must be real numbers, got dtype {td.dtype}")
+            td = td.astype(np.float64)
         if idx.ndim != 1 or td.shape != idx.shape:
             raise ValueError(
                 "indices and td_errors must be 1-D of equal length, got shapes "
                 f"{idx.shape} and {td.shape}"
             )
-        if idx.dtype != np.int64:
-            idx = idx.astype(np.int64)  # uint64 beyond int64 wraps negative: rejected below
         code = replay_update(
             self._sums,
             self._mins,
@@ -592,8 +606,8 @@ class PrioritizedReplay:
             self._p,
             self._max_p,
             self._size,
-            np.ascontiguousarray(idx),
-            np.ascontiguousarray(td, dtype=np.float64),
+            idx,
+            td,
             self.alpha,
             self.epsilon,
             self._m_max,

@@ -55,6 +55,9 @@ from numba import njit
 __all__ = [
     "SumTree",
     "tree_size",
+    "tree_depth",
+    "tree_descend",
+    "tree_fix_paths",
     "tree_set",
     "tree_set_one",
     "tree_find",
@@ -73,16 +76,71 @@ def tree_size(capacity: int) -> int:
 
 
 @njit(cache=True)
-def _tree_fix_path(sums, mins, node):
-    """Recompute every ancestor of ``node`` from its two children (the drift policy)."""
-    node //= 2
-    while node >= 1:
-        left = 2 * node
-        sums[node] = sums[left] + sums[left + 1]
-        a = mins[left]
-        b = mins[left + 1]
-        mins[node] = a if a <= b else b
-        node //= 2
+def tree_depth(size):
+    """Return the number of levels below the root: ``log2(size)``."""
+    depth = 0
+    while size > 1:
+        size >>= 1
+        depth += 1
+    return depth
+
+
+@njit(cache=True)
+def tree_fix_paths(sums, mins, size, nodes):
+    """Recompute all ancestors of the leaf nodes ``nodes`` (overwritten), level by level.
+
+    Every ancestor becomes ``left + right`` and ``min(left, right)`` of its current
+    children: the drift policy. All leaves sit at the same depth, so one pass per level
+    fixes every path, and a node shared by several paths is recomputed from its final
+    children: the result does not depend on the order of ``nodes``. Near the root, where
+    a level has at most ``2 * len(nodes)`` nodes, the whole level is recomputed in one
+    contiguous sweep instead (same values, since every other node already equals the
+    function of its children).
+    """
+    K = nodes.shape[0]
+    width = size
+    while width > 1:
+        width >>= 1  # the parent level holds nodes [width, 2 * width)
+        if width <= 2 * K:
+            for node in range(width, 2 * width):
+                left = 2 * node
+                sums[node] = sums[left] + sums[left + 1]
+                a = mins[left]
+                b = mins[left + 1]
+                mins[node] = a if a <= b else b
+        else:
+            for k in range(K):
+                node = nodes[k] >> 1
+                nodes[k] = node
+                left = 2 * node
+                sums[node] = sums[left] + sums[left + 1]
+                a = mins[left]
+                b = mins[left + 1]
+                mins[node] = a if a <= b else b
+
+
+@njit(cache=True)
+def tree_descend(sums, size, queries, out):
+    """Prefix-sum search of ``queries`` (overwritten with remainders) into ``out``.
+
+    The descent runs level by level over all queries, so that the memory loads of
+    different queries overlap. At node ``i`` a query goes right, with ``q - sums[2i]``,
+    exactly when ``q >= sums[2i]`` and the right child has positive mass.
+    """
+    K = queries.shape[0]
+    for k in range(K):
+        out[k] = 1
+    for _ in range(tree_depth(size)):
+        for k in range(K):
+            left = 2 * out[k]
+            left_mass = sums[left]
+            q = queries[k]
+            # Branch-free: go right iff q >= left mass and the right child has mass.
+            right = (q >= left_mass) & (sums[left + 1] > 0.0)
+            queries[k] = q - left_mass if right else q
+            out[k] = left + right
+    for k in range(K):
+        out[k] -= size
 
 
 @njit(cache=True)
@@ -91,20 +149,28 @@ def tree_set_one(sums, mins, size, index, value):
     node = size + index
     sums[node] = value
     mins[node] = value
-    _tree_fix_path(sums, mins, node)
+    node >>= 1
+    while node >= 1:
+        left = 2 * node
+        sums[node] = sums[left] + sums[left + 1]
+        a = mins[left]
+        b = mins[left + 1]
+        mins[node] = a if a <= b else b
+        node >>= 1
 
 
 @njit(cache=True)
 def tree_set(sums, mins, size, indices, values):
-    """Set leaves ``indices[k]`` to ``values[k]`` in order (a repeated index keeps the last).
-
-    Each leaf's path is recomputed as left + right, never by adding a delta.
-    """
-    for k in range(indices.shape[0]):
+    """Set leaves ``indices[k]`` to ``values[k]`` in order (a repeated index keeps the last),
+    then recompute the paths as left + right (never by adding a delta)."""
+    K = indices.shape[0]
+    nodes = np.empty(K, dtype=np.int64)
+    for k in range(K):
         node = size + indices[k]
         sums[node] = values[k]
         mins[node] = values[k]
-        _tree_fix_path(sums, mins, node)
+        nodes[k] = node
+    tree_fix_paths(sums, mins, size, nodes)
 
 
 @njit(cache=True)
@@ -112,19 +178,9 @@ def tree_find(sums, size, queries, out):
     """Write into ``out[k]`` the leaf whose cumulative-mass interval holds ``queries[k]``.
 
     Requires ``sums[1] > 0``. Never returns a leaf of zero mass (see module docstring).
+    ``queries`` is left unchanged.
     """
-    for k in range(queries.shape[0]):
-        q = queries[k]
-        node = 1
-        while node < size:
-            left = 2 * node
-            left_mass = sums[left]
-            if (q < left_mass) or not (sums[left + 1] > 0.0):
-                node = left
-            else:
-                q -= left_mass
-                node = left + 1
-        out[k] = node - size
+    tree_descend(sums, size, queries.copy(), out)
 
 
 @njit(cache=True)
@@ -142,20 +198,22 @@ def tree_argmin(mins, size):
 
 @njit(cache=True)
 def tree_swap(sums, mins, size, a, b):
-    """Exchange leaves ``a[k]`` and ``b[k]`` for ``k = 0, 1, ...`` in order."""
-    for k in range(a.shape[0]):
+    """Exchange leaves ``a[k]`` and ``b[k]`` for ``k = 0, 1, ...`` in order, then recompute
+    the paths of every leaf touched."""
+    K = a.shape[0]
+    nodes = np.empty(2 * K, dtype=np.int64)
+    for k in range(K):
         na = size + a[k]
         nb = size + b[k]
-        if na == nb:
-            continue
         s = sums[na]
         sums[na] = sums[nb]
         sums[nb] = s
         m = mins[na]
         mins[na] = mins[nb]
         mins[nb] = m
-        _tree_fix_path(sums, mins, na)
-        _tree_fix_path(sums, mins, nb)
+        nodes[2 * k] = na
+        nodes[2 * k + 1] = nb
+    tree_fix_paths(sums, mins, size, nodes)
 
 
 @njit(cache=True)
