@@ -1,0 +1,50 @@
+"""Environments: Gym's MuJoCo inverted pendulums as dm_control tasks, plus suite cartpoles.
+
+The paper (Sec. III-A) trains on Gym's MuJoCo ``InvertedPendulum`` (observation 4,
+action in [-3, 3], solved at 950) and ``InvertedDoublePendulum`` (observation 11, action
+in [-1, 1], solved at 9100), 1000 steps per episode. This package rebuilds both as
+``dm_control.rl.control.Environment`` s with the same physics, observations, rewards,
+terminations and reset noise::
+
+    import refcla.envs as envs
+
+    env = envs.load("inverted_double_pendulum", seed=0)
+    timestep = env.reset()
+    while not timestep.last():
+        timestep = env.step(np.zeros(1))
+    envs.TASKS["inverted_double_pendulum"].solved_threshold   # 9100.0
+
+* :func:`load` builds a task by name (:data:`TASK_NAMES`), :data:`TASKS` holds each
+  task's static :class:`TaskInfo` (``obs_dim``, ``act_dim``, ``action_bound``,
+  ``solved_threshold``, ``max_steps``, ...).
+* :func:`flat_obs` gives a time step's observation as one vector; pass
+  ``flat_observation=True`` to :func:`load` to get it without a copy.
+* :class:`GymnasiumAdapter` offers Gymnasium's ``reset``/``step`` API.
+
+Module map: ``models`` (MJCF text), ``task`` (shared task machinery, reset noise as an
+input), ``inverted_pendulum`` and ``inverted_double_pendulum`` (the two MDPs),
+``environment`` (episodes, step limit, the lean step), ``registry`` (names and loader),
+``gymnasium_adapter``.
+"""
+
+from refcla.envs.environment import FLAT_KEY, Environment, PendulumEnvironment, flat_obs
+from refcla.envs.gymnasium_adapter import GymnasiumAdapter
+from refcla.envs.inverted_double_pendulum import InvertedDoublePendulum
+from refcla.envs.inverted_pendulum import InvertedPendulum
+from refcla.envs.registry import TASK_NAMES, TASKS, TaskInfo, load
+from refcla.envs.task import PendulumTask
+
+__all__ = [
+    "load",
+    "TASKS",
+    "TASK_NAMES",
+    "TaskInfo",
+    "flat_obs",
+    "FLAT_KEY",
+    "GymnasiumAdapter",
+    "Environment",
+    "PendulumEnvironment",
+    "PendulumTask",
+    "InvertedPendulum",
+    "InvertedDoublePendulum",
+]
