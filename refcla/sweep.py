@@ -1,0 +1,947 @@
+r"""Sweeps: run a grid of training runs on a process pool or on Ray, and collect tidy tables.
+
+A sweep is the union of one or more grids. Each grid is a Cartesian product
+
+.. math::  \text{task} \times \text{scheme} \times \text{capacity} \times \phi \times
+           \text{seed},
+
+and each point of it is one run of Algorithm 1 (``refcla.train``) with a
+``TrainConfig`` built from the spec's shared ``config`` table, the grid's own ``config``
+table and the point's five coordinates, in that order of precedence.
+
+Spec files
+----------
+A spec is a small TOML file (Python >= 3.11 reads it with ``tomllib``) or the same
+structure as JSON (any Python)::
+
+    name = "fig6_ip"                     # results go to <out>/ ; default out: runs/sweeps/<name>
+    description = "Fig. 6 (a)"
+    seeds = 5                            # seeds 0..4 for grids that give none (or a list)
+    keep_checkpoints = false             # delete checkpoint.pkl once a run is complete
+    run = "refcla.sweep:train_run"       # the run function, "module:function"
+
+    [config]                             # TrainConfig fields shared by every run
+    steps = 20000
+
+    [full]                               # applied by --full: the paper-sized sweep
+    seeds = 30
+    config = { steps = 100000 }
+
+    [[grid]]
+    label = "PER M=10000"                # legend text of the figure scripts
+    task = "inverted_pendulum"           # a value or a list of values, for each axis
+    scheme = "per"
+    capacity = 10000                     # an int, or "equal:N" (PER at the memory of CLA at N)
+    phi = 1.0
+    config = { eval_every = 2000 }       # TrainConfig fields of this grid only
+
+``phi`` matters only to ``per+cla``; for every other scheme it is set to 1 and the
+duplicate points this creates are dropped. ``capacity = "equal:N"`` is the PER buffer
+size M whose memory matches PER+CLA at buffer size N, M ≈ N + N_Extra (Eq. (10),
+Table I), computed with ``refcla.memory``.
+
+Run identity and resumption
+---------------------------
+Each run has an id such as ``ip-per+cla-N1000-phi1-s3-1a2b3c4d``: task, scheme,
+capacity, φ and seed for people, and the first 8 hex digits of the SHA-256 of the run's
+complete configuration (and run function) so that two runs that differ in any other
+field never share a folder. A run is *complete* when its ``summary.json`` parses as a
+JSON object; complete runs are skipped on restart. An incomplete run restarts from its
+``checkpoint.pkl`` when one is there and belongs to the same configuration (``train_run``),
+else from scratch. A run that raises, or whose worker process dies, is reported and
+retried once (``retries``); a run that fails every attempt leaves ``error.txt`` with the
+traceback in its folder and the status ``failed`` in ``summary.csv``.
+
+Results layout
+--------------
+::
+
+    <out>/
+      spec.json              the resolved spec (after --full, --seeds, --set)
+      summary.csv            one row per run: run_id, label, task, scheme, capacity, phi,
+                             seed, status, attempts, then the fields of summary.json
+      episodes.csv           one row per (run, training episode): run_id, label, task,
+                             scheme, capacity, phi, seed, episode, step, return, length
+      eval.csv               one row per (run, evaluation): the same keys, then step,
+                             mean_return, min_return, max_return
+      runs/<run_id>/         what the run function wrote: config.json, episodes.csv,
+                             eval.csv, lifetimes.npz, summary.json (checkpoint.pkl while
+                             running, or always with keep_checkpoints = true; error.txt
+                             after a failure)
+
+Execution
+---------
+``backend="local"`` runs a ``ProcessPoolExecutor`` with the *spawn* start method and
+``jobs`` workers (default: the number of cores). ``OPENBLAS_NUM_THREADS``,
+``OMP_NUM_THREADS`` and ``MKL_NUM_THREADS`` are set to 1 in the parent's environment
+while the pool lives, so every worker starts NumPy with one BLAS thread: the runs are
+the parallelism. ``backend="ray"`` submits the same tasks to Ray (``pip install
+refcla[distributed]``), connecting to ``address`` or starting a local instance, with the
+same thread limits as a runtime environment. A Ray worker runs in a scratch folder on its
+own node and returns the files it wrote, which the driver stores under ``runs/``; Ray
+runs therefore do not resume from checkpoints.
+
+This module imports only the standard library at import time, so that building the
+``refcla`` parser (``add_sweep_parser``) stays cheap.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import dataclasses
+import hashlib
+import importlib
+import io
+import itertools
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+import traceback
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from pathlib import Path
+
+__all__ = [
+    "BLAS_ENV",
+    "Outcome",
+    "Run",
+    "SweepReport",
+    "add_sweep_parser",
+    "collect",
+    "expand",
+    "is_complete",
+    "load_spec",
+    "main",
+    "resolve_spec",
+    "run_sweep",
+    "synthetic_run",
+    "train_run",
+]
+
+#: Thread limits every worker starts with: one BLAS thread per run.
+BLAS_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+#: The run function of a spec that names none.
+DEFAULT_RUN = "refcla.sweep:train_run"
+
+_TASK_ABBREVIATIONS = {"inverted_pendulum": "ip", "inverted_double_pendulum": "idp"}
+_AXES = ("task", "scheme", "capacity", "phi", "seed")
+_SPEC_KEYS = {
+    "name",
+    "description",
+    "seeds",
+    "keep_checkpoints",
+    "run",
+    "config",
+    "full",
+    "grid",
+}
+_GRID_KEYS = {"label", "config", *_AXES}
+_FULL_KEYS = {"seeds", "config"}
+_KEY_COLUMNS = ("run_id", "label", "task", "scheme", "capacity", "phi", "seed")
+_EPISODE_COLUMNS = ("episode", "step", "return", "length")
+_EVAL_COLUMNS = ("step", "mean_return", "min_return", "max_return")
+
+
+# --------------------------------------------------------------------------- spec
+
+
+def load_spec(path: str | os.PathLike) -> dict:
+    """Read a sweep spec from a ``.toml`` (Python >= 3.11) or ``.json`` file.
+
+    Returns the raw dict; :func:`resolve_spec` checks it. Raises ``ValueError`` for an
+    unknown suffix, or for TOML on a Python without ``tomllib``.
+    """
+    path = Path(path)
+    if path.suffix not in (".json", ".toml"):
+        raise ValueError(f"spec must be a .toml or .json file, got {path.name!r}")
+    text = path.read_text(encoding="utf-8")
+    if path.suffix == ".json":
+        spec = json.loads(text)
+    else:
+        try:
+            import tomllib
+        except ImportError as exc:  # Python 3.10
+            raise ValueError(
+                f"{path}: TOML specs need Python >= 3.11 (tomllib); write the same "
+                "structure as a .json spec instead"
+            ) from exc
+        spec = tomllib.loads(text)
+    if not isinstance(spec, dict):
+        raise ValueError(f"{path}: a spec must be a table/object at the top level")
+    spec.setdefault("name", path.stem)
+    return spec
+
+
+def _as_list(value: object) -> list:
+    return list(value) if isinstance(value, list | tuple) else [value]
+
+
+def _seed_list(value: object, where: str) -> list[int]:
+    if isinstance(value, bool):
+        raise ValueError(f"{where}: seeds must be a positive int or a list of ints")
+    if isinstance(value, int):
+        if value < 1:
+            raise ValueError(f"{where}: seeds must be >= 1, got {value}")
+        return list(range(value))
+    if (
+        isinstance(value, list)
+        and value
+        and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value)
+    ):
+        if len(set(value)) != len(value):
+            raise ValueError(f"{where}: seeds must not repeat, got {value}")
+        return list(value)
+    raise ValueError(f"{where}: seeds must be a positive int or a non-empty list of ints >= 0")
+
+
+def resolve_spec(
+    spec: dict,
+    *,
+    full: bool = False,
+    seeds: int | None = None,
+    overrides: dict | None = None,
+) -> dict:
+    """Check ``spec`` and apply ``--full`` (its ``[full]`` table), ``--seeds`` and ``--set``.
+
+    Returns a new, normalised spec: every axis is a list, ``seeds`` is a list of ints,
+    ``config`` a dict. Raises ``ValueError`` naming the offending key.
+    """
+    if not isinstance(spec, dict):
+        raise TypeError(f"spec must be a dict, got {type(spec).__name__}")
+    unknown = set(spec) - _SPEC_KEYS
+    if unknown:
+        raise ValueError(f"unknown spec keys {sorted(unknown)}; allowed: {sorted(_SPEC_KEYS)}")
+    name = spec.get("name", "sweep")
+    if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
+        raise ValueError(f"name must be a non-empty folder name, got {name!r}")
+    run = spec.get("run", DEFAULT_RUN)
+    if not isinstance(run, str) or run.count(":") != 1:
+        raise ValueError(f"run must be 'module:function', got {run!r}")
+    config = spec.get("config", {})
+    if not isinstance(config, dict):
+        raise ValueError("config must be a table of TrainConfig fields")
+    config = dict(config)
+    top_seeds = _seed_list(spec.get("seeds", 1), "seeds")
+    grids = spec.get("grid")
+    if not isinstance(grids, list) or not grids:
+        raise ValueError("a spec needs at least one [[grid]] table")
+    fullspec = spec.get("full", {})
+    if not isinstance(fullspec, dict) or set(fullspec) - _FULL_KEYS:
+        raise ValueError(f"full must be a table with keys among {sorted(_FULL_KEYS)}")
+    if full:
+        if "seeds" in fullspec:
+            top_seeds = _seed_list(fullspec["seeds"], "full.seeds")
+        if not isinstance(fullspec.get("config", {}), dict):
+            raise ValueError("full.config must be a table of TrainConfig fields")
+        config.update(fullspec.get("config", {}))
+    if seeds is not None:
+        top_seeds = _seed_list(seeds, "--seeds")
+    if overrides:
+        config.update(overrides)
+    for axis in _AXES:
+        if axis in config:
+            raise ValueError(f"config must not set the axis {axis!r}; put it in a [[grid]]")
+    keep = spec.get("keep_checkpoints", False)
+    if not isinstance(keep, bool):
+        raise ValueError(f"keep_checkpoints must be true or false, got {keep!r}")
+    out_grids = []
+    for g, grid in enumerate(grids):
+        where = f"grid[{g}]"
+        if not isinstance(grid, dict):
+            raise ValueError(f"{where} must be a table")
+        bad = set(grid) - _GRID_KEYS
+        if bad:
+            raise ValueError(f"{where}: unknown keys {sorted(bad)}; allowed: {sorted(_GRID_KEYS)}")
+        gconf = grid.get("config", {})
+        if not isinstance(gconf, dict) or set(gconf) & set(_AXES):
+            raise ValueError(f"{where}.config must be a table of non-axis TrainConfig fields")
+        label = grid.get("label")
+        if label is not None and not isinstance(label, str):
+            raise ValueError(f"{where}.label must be a string, got {label!r}")
+        tasks = _as_list(grid.get("task", "inverted_pendulum"))
+        schemes = _as_list(grid.get("scheme", "per+cla"))
+        for axis, values in (("task", tasks), ("scheme", schemes)):
+            if not values or not all(isinstance(v, str) and v for v in values):
+                raise ValueError(f"{where}.{axis} must be a string or a list of strings")
+        capacities = _as_list(grid.get("capacity", None))
+        for cap in capacities:
+            _check_capacity(cap, f"{where}.capacity")
+        phis = _as_list(grid.get("phi", 1.0))
+        for phi in phis:
+            if isinstance(phi, bool) or not isinstance(phi, int | float) or not 0 < phi <= 1:
+                raise ValueError(f"{where}.phi must be in (0, 1], got {phi!r}")
+        gseeds = _seed_list(grid["seed"], f"{where}.seed") if "seed" in grid else top_seeds
+        if "seed" in grid and seeds is not None:
+            gseeds = top_seeds
+        out_grids.append(
+            {
+                "label": label,
+                "task": tasks,
+                "scheme": schemes,
+                "capacity": capacities,
+                "phi": [float(p) for p in phis],
+                "seed": gseeds,
+                "config": dict(gconf),
+            }
+        )
+    return {
+        "name": name,
+        "description": str(spec.get("description", "")),
+        "run": run,
+        "keep_checkpoints": keep,
+        "full": bool(full),
+        "config": config,
+        "grid": out_grids,
+    }
+
+
+def _check_capacity(cap: object, where: str) -> None:
+    if cap is None:
+        return
+    if isinstance(cap, int) and not isinstance(cap, bool) and cap >= 1:
+        return
+    if isinstance(cap, str) and cap.startswith("equal:"):
+        n = cap.split(":", 1)[1]
+        if n.isdigit() and int(n) >= 1:
+            return
+    raise ValueError(f"{where} must be an int >= 1 or 'equal:N', got {cap!r}")
+
+
+def equal_memory_capacity(task: str, capacity: int, config: dict) -> int:
+    """PER buffer size M whose memory matches PER+CLA at buffer size N (M ≈ N + N_Extra).
+
+    Table I: PER+CLA keeps N records plus N_Extra double words of lists, boundaries and
+    pointers (Eq. (10)); M is that total in records, rounded to the nearest record.
+    """
+    from refcla import memory
+
+    return int(
+        memory.equal_memory_capacity(task, capacity, n_segments=config.get("n_segments", 16))
+    )
+
+
+# --------------------------------------------------------------------------- runs
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One point of a sweep: its id, its label and the full config passed to the run."""
+
+    run_id: str
+    label: str
+    config: dict
+
+    def key(self) -> dict:
+        """The identifying columns of this run in the tidy tables."""
+        c = self.config
+        return {
+            "run_id": self.run_id,
+            "label": self.label,
+            "task": c.get("task"),
+            "scheme": c.get("scheme"),
+            "capacity": c.get("capacity"),
+            "phi": c.get("phi"),
+            "seed": c.get("seed"),
+        }
+
+
+def config_hash(config: dict, run: str = DEFAULT_RUN) -> str:
+    """First 8 hex digits of the SHA-256 of the canonical JSON of ``config`` and ``run``."""
+    text = json.dumps({"config": config, "run": run}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:8]
+
+
+def run_id(config: dict, run: str = DEFAULT_RUN) -> str:
+    """Folder name of a run: task, scheme, capacity, φ, seed and the config hash."""
+    task = str(config.get("task"))
+    cap = config.get("capacity")
+    parts = [
+        _TASK_ABBREVIATIONS.get(task, task),
+        str(config.get("scheme")),
+        f"N{cap}" if cap is not None else "Ndefault",
+        f"phi{config.get('phi', 1.0):g}",
+        f"s{config.get('seed')}",
+        config_hash(config, run),
+    ]
+    return "-".join(parts)
+
+
+def _default_label(scheme: str, capacity: object, phi: float) -> str:
+    cap = "default" if capacity is None else capacity
+    name = "M" if scheme == "per" else "N"
+    text = f"{scheme.upper() if scheme == 'per' else scheme} {name}={cap}"
+    if scheme == "per+cla" and phi != 1.0:
+        text += f" φ={phi:g}"
+    return text
+
+
+def expand(spec: dict) -> list[Run]:
+    """All runs of a resolved spec, in grid order, without duplicates.
+
+    ``phi`` is set to 1 for schemes other than ``per+cla``; ``capacity = "equal:N"`` is
+    turned into the PER size of equal memory (``equal_memory_capacity``).
+    """
+    runs: list[Run] = []
+    seen: set[str] = set()
+    for grid in spec["grid"]:
+        points = itertools.product(
+            grid["task"], grid["scheme"], grid["capacity"], grid["phi"], grid["seed"]
+        )
+        for task, scheme, cap, phi, seed in points:
+            config = dict(spec["config"])
+            config.update(grid["config"])
+            if scheme != "per+cla":
+                phi = 1.0
+            if isinstance(cap, str):
+                cap = equal_memory_capacity(task, int(cap.split(":", 1)[1]), config)
+            config.update(task=task, scheme=scheme, capacity=cap, phi=phi, seed=seed)
+            rid = run_id(config, spec["run"])
+            if rid in seen:
+                continue
+            seen.add(rid)
+            label = grid["label"] or _default_label(scheme, cap, phi)
+            runs.append(Run(rid, label, config))
+    return runs
+
+
+def validate_runs(runs: Iterable[Run], run: str) -> None:
+    """Check every run's config with ``TrainConfig.validate`` when the run is ``train_run``."""
+    if run != DEFAULT_RUN:
+        return
+    from refcla.train import TrainConfig
+
+    for r in runs:
+        try:
+            TrainConfig.from_dict(r.config).validate()
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"run {r.run_id}: {exc}") from exc
+
+
+def is_complete(run_dir: str | os.PathLike) -> bool:
+    """True when ``run_dir/summary.json`` exists and parses as a JSON object."""
+    path = Path(run_dir) / "summary.json"
+    try:
+        return isinstance(json.loads(path.read_text(encoding="utf-8")), dict)
+    except (OSError, ValueError):
+        return False
+
+
+# --------------------------------------------------------------------------- run functions
+
+
+def train_run(config: dict, out: str | os.PathLike) -> dict:
+    """Run Algorithm 1 with ``config`` (TrainConfig fields) into ``out``; return the summary.
+
+    Resumes from ``out/checkpoint.pkl`` when it is a valid checkpoint of the same config.
+    """
+    from refcla.train import CheckpointError, TrainConfig, Trainer
+
+    cfg = TrainConfig.from_dict(config)
+    out = Path(out)
+    trainer = None
+    checkpoint = out / "checkpoint.pkl"
+    if checkpoint.exists():
+        try:
+            resumed = Trainer.resume(checkpoint)
+            if resumed.config.to_dict() == cfg.to_dict():
+                trainer = resumed
+        except (CheckpointError, OSError, EOFError, ValueError):
+            trainer = None
+    if trainer is None:
+        trainer = Trainer(cfg)
+    return trainer.run(out)
+
+
+def synthetic_run(config: dict, out: str | os.PathLike) -> dict:
+    """A fast, deterministic stand-in for :func:`train_run` that writes the same files.
+
+    The returns follow a noisy saturating learning curve seeded by ``seed``; lifetimes
+    are all equal to the capacity. For testing the sweep machinery and the figure
+    scripts without training (``run = "refcla.sweep:synthetic_run"``). Extra keys:
+    ``synthetic_episode_length`` (default 50), ``synthetic_sleep`` (seconds per run).
+    """
+    import numpy as np
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True) + "\n")
+    seed = int(config.get("seed", 0))
+    steps = int(config.get("steps", 2000))
+    capacity = int(config.get("capacity") or 1000)
+    ep_len = int(config.get("synthetic_episode_length", 50))
+    eval_every = int(config.get("eval_every", 500))
+    time.sleep(float(config.get("synthetic_sleep", 0.0)))
+    rng = np.random.default_rng(seed)
+    episodes, t, ep = [], 0, 0
+    while t < steps:
+        length = min(ep_len, steps - t)
+        t += length
+        ep += 1
+        ret = 1000.0 * (1.0 - math.exp(-ep / 20.0)) + float(rng.normal(0.0, 50.0))
+        episodes.append((ep, t, ret, length))
+    eval_steps = [e for e in episodes if e[1] // eval_every > (e[1] - e[3]) // eval_every]
+    if not eval_steps or eval_steps[-1][1] != steps:  # like train: always at the end
+        eval_steps.append(episodes[-1])
+    evals = [
+        (s, 1000.0 * (1.0 - math.exp(-s / (5.0 * eval_every))), 0.0, 1000.0)
+        for _, s, _, _ in eval_steps
+    ]
+    with open(out / "episodes.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(_EPISODE_COLUMNS)
+        w.writerows((e, s, repr(r), n) for e, s, r, n in episodes)
+    with open(out / "eval.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(_EVAL_COLUMNS)
+        w.writerows((s, repr(m), repr(lo), repr(hi)) for s, m, lo, hi in evals)
+    n_rec = max(0, steps - capacity)
+    birth = np.arange(n_rec, dtype=np.int64)
+    np.savez_compressed(
+        out / "lifetimes.npz",
+        lifetime=np.full(n_rec, capacity, dtype=np.int64),
+        birth=birth,
+        overwrite_step=birth + capacity,
+        swaps=np.zeros(n_rec, dtype=np.int64),
+    )
+    summary = {
+        "task": config.get("task"),
+        "scheme": config.get("scheme"),
+        "capacity": capacity,
+        "seed": seed,
+        "steps": steps,
+        "episodes": ep,
+        "final_eval_return": evals[-1][1] if evals else None,
+        "wall_time_s": 0.0,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _resolve_run(run: str | Callable) -> Callable:
+    if callable(run):
+        return run
+    module, _, name = run.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+# --------------------------------------------------------------------------- execution
+
+
+@dataclasses.dataclass
+class Outcome:
+    """What one attempt of one run gave: ``ok``, the summary or the error text."""
+
+    run_id: str
+    ok: bool
+    summary: dict | None = None
+    error: str | None = None
+    wall_s: float = 0.0
+    files: dict | None = None  # Ray: the files the run wrote, by name
+
+
+def _execute(run: str | Callable, config: dict, out: str, rid: str) -> Outcome:
+    """Worker side: run one config into ``out``; never raises for a Python exception."""
+    start = time.perf_counter()
+    try:
+        summary = _resolve_run(run)(dict(config), out)
+        if not is_complete(out):  # a run function that returns without writing it
+            Path(out, "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        return Outcome(rid, True, summary=summary, wall_s=time.perf_counter() - start)
+    except Exception:  # noqa: BLE001 - the runner reports every failure
+        return Outcome(rid, False, error=traceback.format_exc(), wall_s=time.perf_counter() - start)
+
+
+def _execute_remote(run: str, config: dict, rid: str) -> Outcome:
+    """Ray worker side: run in a scratch folder and return the files (no shared disk)."""
+    with tempfile.TemporaryDirectory(prefix="refcla-sweep-") as tmp:
+        out = os.path.join(tmp, rid)
+        outcome = _execute(run, config, out, rid)
+        files = {}
+        if os.path.isdir(out):
+            for name in sorted(os.listdir(out)):
+                if name != "checkpoint.pkl" and os.path.isfile(os.path.join(out, name)):
+                    with open(os.path.join(out, name), "rb") as fh:
+                        files[name] = fh.read()
+        outcome.files = files
+    return outcome
+
+
+@contextlib.contextmanager
+def blas_env() -> Iterator[None]:
+    """Set :data:`BLAS_ENV` in ``os.environ`` for the duration; restore it afterwards."""
+    saved = {k: os.environ.get(k) for k in BLAS_ENV}
+    os.environ.update(BLAS_ENV)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _local_backend(
+    tasks: list[tuple[Run, str]], run: str | Callable, jobs: int
+) -> Iterator[Outcome]:
+    """Run ``tasks`` on a spawn process pool; yield outcomes as they finish."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = multiprocessing.get_context("spawn")
+    with blas_env(), ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        futures = {pool.submit(_execute, run, r.config, out, r.run_id): r for r, out in tasks}
+        for fut in as_completed(futures):
+            r = futures[fut]
+            try:
+                yield fut.result()
+            except BrokenProcessPool as exc:
+                yield Outcome(r.run_id, False, error=f"worker process died: {exc!r}")
+            except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable result
+                yield Outcome(r.run_id, False, error=f"{type(exc).__name__}: {exc}")
+
+
+def _ray_backend(
+    tasks: list[tuple[Run, str]], run: str | Callable, jobs: int | None, address: str | None
+) -> Iterator[Outcome]:
+    """Run ``tasks`` on Ray, at most ``jobs`` in flight (None: as many as Ray schedules)."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise ValueError("backend 'ray' needs Ray: pip install 'refcla[distributed]'") from exc
+    if not isinstance(run, str):
+        raise ValueError("backend 'ray' needs the run function as a 'module:function' string")
+    if not ray.is_initialized():
+        ray.init(
+            address=address,
+            runtime_env={"env_vars": dict(BLAS_ENV)},
+            ignore_reinit_error=True,
+            log_to_driver=False,
+        )
+    remote = ray.remote(num_cpus=1, max_retries=0)(_execute_remote)
+    queue = list(tasks)
+    in_flight: dict = {}
+    limit = jobs or len(queue) or 1
+    while queue or in_flight:
+        while queue and len(in_flight) < limit:
+            r, _ = queue.pop(0)
+            in_flight[remote.remote(run, r.config, r.run_id)] = r
+        done, _ = ray.wait(list(in_flight), num_returns=1)
+        for ref in done:
+            r = in_flight.pop(ref)
+            try:
+                yield ray.get(ref)
+            except Exception as exc:  # noqa: BLE001 - worker crash, task error
+                yield Outcome(r.run_id, False, error=f"{type(exc).__name__}: {exc}")
+
+
+@dataclasses.dataclass
+class SweepReport:
+    """The result of :func:`run_sweep`."""
+
+    out: Path
+    runs: list[Run]
+    skipped: list[str]
+    completed: list[str]
+    failed: dict  # run_id -> last error text
+    attempts: dict  # run_id -> attempts made in this call
+    wall_s: float
+
+    @property
+    def ok(self) -> bool:
+        """True when no run failed."""
+        return not self.failed
+
+    def text(self) -> str:
+        """A short human-readable account."""
+        lines = [
+            f"sweep {self.out}: {len(self.runs)} runs, {len(self.skipped)} already complete, "
+            f"{len(self.completed)} completed now, {len(self.failed)} failed "
+            f"({self.wall_s:.1f} s)"
+        ]
+        for rid, err in self.failed.items():
+            last = err.strip().splitlines()[-1] if err.strip() else "?"
+            lines.append(f"  FAILED {rid}: {last}")
+        return "\n".join(lines)
+
+
+def run_sweep(
+    spec: dict,
+    out: str | os.PathLike,
+    *,
+    jobs: int | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    run: str | Callable | None = None,
+    retries: int = 1,
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+) -> SweepReport:
+    """Run every incomplete run of a resolved ``spec`` into ``out`` and collect the tables.
+
+    ``run`` overrides the spec's run function (a ``"module:function"`` string, or for the
+    local backend any picklable module-level callable ``f(config, out) -> summary``).
+    Failed attempts are retried ``retries`` times. Returns a :class:`SweepReport`.
+    """
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise ValueError(f"jobs must be an int >= 1, got {jobs!r}")
+    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+        raise ValueError(f"retries must be an int >= 0, got {retries!r}")
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    start = time.perf_counter()
+    run = run if run is not None else spec["run"]
+    run_name = run if isinstance(run, str) else f"{run.__module__}:{run.__qualname__}"
+    spec = dict(spec, run=run_name)
+    runs = expand(spec)
+    validate_runs(runs, run_name)
+    out = Path(out)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    _write_atomic(out / "spec.json", json.dumps(spec, indent=2, sort_keys=True) + "\n")
+    skipped = [r.run_id for r in runs if is_complete(out / "runs" / r.run_id)]
+    pending = [r for r in runs if r.run_id not in set(skipped)]
+    attempts = {r.run_id: 0 for r in pending}
+    completed: list[str] = []
+    failed: dict = {}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(runs), initial=len(skipped), unit="run", dynamic_ncols=True)
+    try:
+        workers = jobs or os.cpu_count() or 1
+        round_ = pending
+        while round_:
+            tasks = []
+            for r in round_:
+                attempts[r.run_id] += 1
+                rdir = out / "runs" / r.run_id
+                rdir.mkdir(parents=True, exist_ok=True)
+                (rdir / "error.txt").unlink(missing_ok=True)
+                tasks.append((r, str(rdir)))
+            if backend == "local":
+                stream = _local_backend(tasks, run, min(workers, len(tasks)))
+            else:
+                stream = _ray_backend(tasks, run, jobs, address)
+            retry = []
+            by_id = {r.run_id: r for r in round_}
+            for outcome in stream:
+                rdir = out / "runs" / outcome.run_id
+                if outcome.files is not None:
+                    for name, data in outcome.files.items():
+                        (rdir / name).write_bytes(data)
+                if outcome.ok and is_complete(rdir):
+                    completed.append(outcome.run_id)
+                    failed.pop(outcome.run_id, None)
+                    if not spec["keep_checkpoints"]:
+                        (rdir / "checkpoint.pkl").unlink(missing_ok=True)
+                    if bar is not None:
+                        bar.update(1)
+                else:
+                    err = outcome.error or "run function returned without summary.json"
+                    failed[outcome.run_id] = err
+                    (rdir / "error.txt").write_text(err)
+                    n = attempts[outcome.run_id]
+                    last = err.strip().splitlines()[-1] if err.strip() else "?"
+                    again = n <= retries
+                    log(
+                        f"run {outcome.run_id} failed (attempt {n}): {last}"
+                        + ("; retrying" if again else "; giving up")
+                    )
+                    if again:
+                        retry.append(by_id[outcome.run_id])
+                    elif bar is not None:
+                        bar.update(1)
+                if bar is not None:
+                    bar.set_postfix(failed=len(failed))
+            round_ = retry
+    finally:
+        if bar is not None:
+            bar.close()
+    collect(out, runs, attempts)
+    return SweepReport(out, runs, skipped, completed, failed, attempts, time.perf_counter() - start)
+
+
+# --------------------------------------------------------------------------- tables
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _read_csv(path: Path) -> list[dict]:
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            return list(csv.DictReader(fh))
+    except OSError:
+        return []
+
+
+def _table(rows: list[dict], columns: Sequence[str]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def _cell(value: object) -> object:
+    if value is None:
+        return ""
+    if isinstance(value, dict | list):
+        return json.dumps(value, sort_keys=True)
+    return value
+
+
+def collect(
+    out: str | os.PathLike, runs: Sequence[Run] | None = None, attempts: dict | None = None
+) -> dict[str, Path]:
+    """Write the tidy ``summary.csv``, ``episodes.csv`` and ``eval.csv`` of a results folder.
+
+    ``runs`` defaults to the runs of ``out/spec.json``. Returns the paths written.
+    """
+    out = Path(out)
+    if runs is None:
+        runs = expand(json.loads((out / "spec.json").read_text(encoding="utf-8")))
+    attempts = attempts or {}
+    summaries, episodes, evals = [], [], []
+    summary_fields: list[str] = []
+    for r in runs:
+        rdir = out / "runs" / r.run_id
+        key = r.key()
+        row = dict(key, attempts=attempts.get(r.run_id, ""))
+        if is_complete(rdir):
+            summary = json.loads((rdir / "summary.json").read_text(encoding="utf-8"))
+            row["status"] = "done"
+            for k, v in summary.items():
+                if k in key:
+                    continue
+                if k not in summary_fields:
+                    summary_fields.append(k)
+                row[k] = _cell(v)
+            for e in _read_csv(rdir / "episodes.csv"):
+                episodes.append(dict(key, **{c: e.get(c, "") for c in _EPISODE_COLUMNS}))
+            for e in _read_csv(rdir / "eval.csv"):
+                evals.append(dict(key, **{c: e.get(c, "") for c in _EVAL_COLUMNS}))
+        else:
+            row["status"] = "failed" if (rdir / "error.txt").exists() else "pending"
+        summaries.append(row)
+    paths = {
+        "summary": out / "summary.csv",
+        "episodes": out / "episodes.csv",
+        "eval": out / "eval.csv",
+    }
+    columns = [*_KEY_COLUMNS, "status", "attempts", *summary_fields]
+    _write_atomic(paths["summary"], _table(summaries, columns))
+    _write_atomic(paths["episodes"], _table(episodes, [*_KEY_COLUMNS, *_EPISODE_COLUMNS]))
+    _write_atomic(paths["eval"], _table(evals, [*_KEY_COLUMNS, *_EVAL_COLUMNS]))
+    return paths
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def _parse_value(text: str) -> object:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def _overrides(items: Sequence[str] | None) -> dict:
+    fields = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        fields[key.replace("-", "_")] = _parse_value(value)
+    return fields
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    spec = resolve_spec(
+        load_spec(args.spec), full=args.full, seeds=args.seeds, overrides=_overrides(args.set)
+    )
+    out = Path(args.out) if args.out else Path("runs") / "sweeps" / spec["name"]
+    if args.collect:
+        if not (out / "spec.json").exists():
+            raise FileNotFoundError(f"{out / 'spec.json'} not found: nothing to collect")
+        paths = collect(out, expand(spec))
+        print("\n".join(str(p) for p in paths.values()))
+        return 0
+    if args.dry_run:
+        runs = expand(spec)
+        done = sum(is_complete(out / "runs" / r.run_id) for r in runs)
+        for r in runs:
+            status = "done" if is_complete(out / "runs" / r.run_id) else "todo"
+            print(f"{status}  {r.run_id}  [{r.label}]")
+        print(f"{len(runs)} runs, {done} complete, results in {out}")
+        return 0
+    report = run_sweep(
+        spec,
+        out,
+        jobs=args.jobs,
+        backend=args.backend,
+        address=args.address,
+        retries=args.retries,
+        progress=not args.no_progress,
+    )
+    print(report.text())
+    return 0 if report.ok else 1
+
+
+def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``sweep`` sub-command to a ``refcla`` sub-parser set (standard library only)."""
+    p = subparsers.add_parser(
+        "sweep",
+        help="run a grid of training runs (task x scheme x capacity x phi x seed)",
+        description="Run every incomplete run of a sweep spec (TOML or JSON), resumably, "
+        "on a local process pool or on Ray, and write tidy CSV tables.",
+    )
+    p.add_argument("spec", help="sweep spec file (.toml on Python >= 3.11, or .json)")
+    p.add_argument("--out", default=None, help="results folder (default runs/sweeps/NAME)")
+    p.add_argument(
+        "--jobs", type=int, default=None, help="parallel runs (default: the number of cores)"
+    )
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--address", default=None, help="Ray cluster address (backend ray)")
+    p.add_argument("--full", action="store_true", help="apply the spec's [full] table")
+    p.add_argument("--seeds", type=int, default=None, help="override: seeds 0..SEEDS-1")
+    p.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="TrainConfig field for every run"
+    )
+    p.add_argument("--retries", type=int, default=1, help="retries of a failed run (default 1)")
+    p.add_argument("--dry-run", action="store_true", help="list the runs and their status")
+    p.add_argument("--collect", action="store_true", help="only rewrite the tidy tables")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m refcla.sweep SPEC ...``: the ``refcla sweep`` command on its own."""
+    parser = argparse.ArgumentParser(prog="refcla-sweep")
+    sub = parser.add_subparsers(dest="command")
+    add_sweep_parser(sub)
+    args = parser.parse_args(["sweep", *(argv if argv is not None else sys.argv[1:])])
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, TypeError, FileNotFoundError) as exc:
+        print(f"refcla sweep: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    # Re-import under the package name so that the pool pickles refcla.sweep._execute.
+    from refcla.sweep import main as _main
+
+    sys.exit(_main())

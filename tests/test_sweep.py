@@ -1,0 +1,305 @@
+"""The sweep runner: spec checking, grid expansion, resumption, retries, tables, backends.
+
+The runs here use ``refcla.sweep.synthetic_run`` (or small run functions defined below),
+which write the files of a training run in milliseconds, so these tests exercise the
+runner, not the training loop.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from refcla import sweep
+
+SYNTHETIC = "refcla.sweep:synthetic_run"
+
+
+def _spec(**extra) -> dict:
+    spec = {
+        "name": "t",
+        "run": SYNTHETIC,
+        "seeds": 2,
+        "config": {"steps": 300},
+        "grid": [{"scheme": ["per", "per+cla"], "capacity": [100, 200], "phi": [1.0, 0.5]}],
+    }
+    spec.update(extra)
+    return spec
+
+
+def _rows(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+# Run functions for the process pool: module-level, so that spawn workers import them.
+
+
+def fail_first_attempt(config: dict, out: str) -> dict:
+    """Raise on the first attempt of each run (a marker file remembers), then succeed."""
+    marker = Path(out, "attempted")
+    if not marker.exists():
+        marker.write_text("1")
+        raise RuntimeError("first attempt fails on purpose")
+    return sweep.synthetic_run(config, out)
+
+
+def always_fail(config: dict, out: str) -> dict:
+    raise RuntimeError("this run always fails")
+
+
+def die_first_attempt(config: dict, out: str) -> dict:
+    """Kill the worker process on the first attempt: the pool breaks."""
+    marker = Path(out, "attempted")
+    if not marker.exists():
+        marker.write_text("1")
+        os._exit(17)
+    return sweep.synthetic_run(config, out)
+
+
+def report_environment(config: dict, out: str) -> dict:
+    """Record the BLAS thread variables the worker started with."""
+    summary = sweep.synthetic_run(config, out)
+    summary["env"] = {k: os.environ.get(k) for k in sweep.BLAS_ENV}
+    summary["numpy_loaded_before_run"] = "numpy" in sys.modules
+    Path(out, "summary.json").write_text(json.dumps(summary))
+    return summary
+
+
+# --------------------------------------------------------------------------- spec
+
+
+def test_expand_is_the_grid_product_with_phi_collapsed_for_non_cla():
+    runs = sweep.expand(sweep.resolve_spec(_spec()))
+    # per: 2 capacities x 2 seeds (phi irrelevant); per+cla: 2 x 2 phis x 2 seeds.
+    assert len(runs) == 4 + 8
+    assert len({r.run_id for r in runs}) == len(runs)
+    assert all(r.config["phi"] == 1.0 for r in runs if r.config["scheme"] == "per")
+    assert {r.config["phi"] for r in runs if r.config["scheme"] == "per+cla"} == {1.0, 0.5}
+    assert all(r.config["steps"] == 300 for r in runs)
+
+
+def test_run_id_is_stable_and_changes_with_any_config_field():
+    a = {"task": "inverted_pendulum", "scheme": "per", "capacity": 10, "phi": 1.0, "seed": 3}
+    assert sweep.run_id(a) == sweep.run_id(dict(a))
+    assert sweep.run_id(a).startswith("ip-per-N10-phi1-s3-")
+    assert sweep.run_id(a) != sweep.run_id(dict(a, steps=5))
+    assert sweep.run_id(a) != sweep.run_id(a, run=SYNTHETIC)
+
+
+def test_full_seeds_and_set_override_the_spec():
+    spec = _spec(full={"seeds": 5, "config": {"steps": 900}})
+    small = sweep.resolve_spec(spec)
+    big = sweep.resolve_spec(spec, full=True)
+    assert small["grid"][0]["seed"] == [0, 1]
+    assert big["grid"][0]["seed"] == [0, 1, 2, 3, 4]
+    assert big["config"]["steps"] == 900
+    three = sweep.resolve_spec(spec, full=True, seeds=3, overrides={"warmup": 7})
+    assert three["grid"][0]["seed"] == [0, 1, 2]
+    assert three["config"] == {"steps": 900, "warmup": 7}
+
+
+def test_grid_config_and_label_reach_the_runs():
+    spec = _spec(grid=[{"label": "A", "scheme": "per", "capacity": 50, "config": {"x": 1}}])
+    (r, _) = sweep.expand(sweep.resolve_spec(spec))
+    assert r.label == "A"
+    assert r.config["x"] == 1 and r.config["steps"] == 300
+
+
+@pytest.mark.parametrize(
+    "change, word",
+    [
+        ({"colour": 1}, "colour"),
+        ({"seeds": 0}, "seeds"),
+        ({"seeds": [1, 1]}, "seeds"),
+        ({"grid": []}, "grid"),
+        ({"grid": [{"phi": 0.0}]}, "phi"),
+        ({"grid": [{"phi": 1.5}]}, "phi"),
+        ({"grid": [{"capacity": 0}]}, "capacity"),
+        ({"grid": [{"capacity": "equal:x"}]}, "capacity"),
+        ({"grid": [{"stepz": 3}]}, "stepz"),
+        ({"config": {"seed": 1}}, "seed"),
+        ({"run": "no_colon"}, "run"),
+        ({"name": "../up"}, "name"),
+        ({"keep_checkpoints": "yes"}, "keep_checkpoints"),
+    ],
+)
+def test_bad_specs_are_rejected_by_name_and_left_unchanged(change, word):
+    spec = _spec(**change)
+    before = copy.deepcopy(spec)
+    with pytest.raises(ValueError, match=word):
+        sweep.resolve_spec(spec)
+    assert spec == before
+
+
+def test_toml_and_json_specs_read_alike(tmp_path):
+    pytest.importorskip("tomllib")
+    (tmp_path / "a.toml").write_text(
+        'run = "refcla.sweep:synthetic_run"\nseeds = 2\n[config]\nsteps = 300\n'
+        '[[grid]]\nscheme = ["per", "per+cla"]\ncapacity = [100, 200]\nphi = [1.0, 0.5]\n'
+    )
+    spec = _spec()
+    del spec["name"]
+    (tmp_path / "a.json").write_text(json.dumps(spec))
+    a = sweep.resolve_spec(sweep.load_spec(tmp_path / "a.toml"))
+    b = sweep.resolve_spec(sweep.load_spec(tmp_path / "a.json"))
+    assert a == b and a["name"] == "a"
+    with pytest.raises(ValueError, match="toml or .json"):
+        sweep.load_spec(tmp_path / "a.yaml")
+
+
+def test_committed_specs_resolve_and_expand():
+    folder = Path(__file__).resolve().parents[1] / "validation" / "sweeps"
+    specs = sorted(folder.glob("*.toml"))
+    if not specs:
+        pytest.skip("no committed sweep specs")
+    pytest.importorskip("tomllib")
+    for path in specs:
+        for full in (False, True):
+            runs = sweep.expand(sweep.resolve_spec(sweep.load_spec(path), full=full))
+            assert runs, path.name
+
+
+# --------------------------------------------------------------------------- running
+
+
+def test_sweep_runs_every_point_and_writes_tidy_tables(tmp_path):
+    spec = sweep.resolve_spec(_spec())
+    report = sweep.run_sweep(spec, tmp_path, jobs=2, progress=False)
+    assert report.ok and len(report.completed) == 12 and not report.skipped
+    summary = _rows(tmp_path / "summary.csv")
+    assert [r["run_id"] for r in summary] == [r.run_id for r in report.runs]
+    assert {r["status"] for r in summary} == {"done"}
+    episodes = _rows(tmp_path / "episodes.csv")
+    expected = sum(int(r["episodes"]) for r in summary)
+    assert len(episodes) == expected
+    assert list(episodes[0]) == [
+        *("run_id", "label", "task", "scheme", "capacity", "phi", "seed"),
+        *("episode", "step", "return", "length"),
+    ]
+    # Each run's own rows are its episodes.csv, in order.
+    first = report.runs[0].run_id
+    own = _rows(tmp_path / "runs" / first / "episodes.csv")
+    mine = [r for r in episodes if r["run_id"] == first]
+    assert [r["return"] for r in mine] == [r["return"] for r in own]
+    assert len(_rows(tmp_path / "eval.csv")) > 0
+    assert json.loads((tmp_path / "spec.json").read_text())["name"] == "t"
+
+
+def test_finished_runs_are_skipped_on_restart(tmp_path):
+    spec = sweep.resolve_spec(_spec())
+    sweep.run_sweep(spec, tmp_path, jobs=2, progress=False)
+    again = sweep.run_sweep(spec, tmp_path, jobs=2, progress=False)
+    assert len(again.skipped) == 12 and not again.completed
+    # A truncated summary.json is not a complete run: exactly that run runs again.
+    victim = again.runs[5].run_id
+    (tmp_path / "runs" / victim / "summary.json").write_text('{"steps": 3')
+    third = sweep.run_sweep(spec, tmp_path, jobs=1, progress=False)
+    assert third.completed == [victim] and len(third.skipped) == 11
+
+
+def test_a_crashed_run_is_reported_and_retried_once(tmp_path):
+    spec = sweep.resolve_spec(_spec(grid=[{"scheme": "per", "capacity": 100}]))
+    messages = []
+    report = sweep.run_sweep(
+        spec, tmp_path, jobs=2, run=fail_first_attempt, progress=False, log=messages.append
+    )
+    assert report.ok and sorted(report.completed) == sorted(r.run_id for r in report.runs)
+    assert set(report.attempts.values()) == {2}
+    assert len(messages) == 2 and all("retrying" in m for m in messages)
+    assert not any((tmp_path / "runs" / r.run_id / "error.txt").exists() for r in report.runs)
+
+
+def test_a_run_failing_twice_is_given_up_and_marked(tmp_path):
+    spec = sweep.resolve_spec(_spec(seeds=1, grid=[{"scheme": "per", "capacity": 100}]))
+    messages = []
+    report = sweep.run_sweep(
+        spec, tmp_path, jobs=1, run=always_fail, progress=False, log=messages.append
+    )
+    (rid,) = report.failed
+    assert not report.ok and report.attempts[rid] == 2
+    assert "always fails" in (tmp_path / "runs" / rid / "error.txt").read_text()
+    assert "giving up" in messages[-1] and "FAILED" in report.text()
+    (row,) = _rows(tmp_path / "summary.csv")
+    assert row["status"] == "failed" and row["attempts"] == "2"
+    assert sweep.run_sweep(spec, tmp_path, jobs=1, run=always_fail, progress=False, retries=0)
+
+
+def test_a_dead_worker_process_is_retried(tmp_path):
+    spec = sweep.resolve_spec(_spec(seeds=1, grid=[{"scheme": "per", "capacity": 100}]))
+    report = sweep.run_sweep(
+        spec, tmp_path, jobs=1, run=die_first_attempt, progress=False, log=lambda m: None
+    )
+    assert report.ok and list(report.attempts.values()) == [2]
+
+
+def test_workers_start_with_one_blas_thread(tmp_path, monkeypatch):
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "7")
+    spec = sweep.resolve_spec(_spec(seeds=1, grid=[{"scheme": "per", "capacity": 100}]))
+    report = sweep.run_sweep(spec, tmp_path, jobs=1, run=report_environment, progress=False)
+    (r,) = report.runs
+    summary = json.loads((tmp_path / "runs" / r.run_id / "summary.json").read_text())
+    assert summary["env"] == sweep.BLAS_ENV
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "7"  # the parent's value is restored
+
+
+def test_bad_runner_arguments_are_rejected(tmp_path):
+    spec = sweep.resolve_spec(_spec())
+    for kwargs, word in (({"jobs": 0}, "jobs"), ({"backend": "mpi"}, "backend")):
+        with pytest.raises(ValueError, match=word):
+            sweep.run_sweep(spec, tmp_path, progress=False, **kwargs)
+    with pytest.raises(ValueError, match="retries"):
+        sweep.run_sweep(spec, tmp_path, progress=False, retries=-1)
+    assert not (tmp_path / "runs").exists()
+
+
+def test_ray_backend_matches_the_local_pool(tmp_path):
+    ray = pytest.importorskip("ray")
+    spec = sweep.resolve_spec(_spec(seeds=1))
+    local = sweep.run_sweep(spec, tmp_path / "local", jobs=2, progress=False)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = sweep.run_sweep(spec, tmp_path / "ray", backend="ray", progress=False)
+    finally:
+        ray.shutdown()
+    assert local.ok and remote.ok and len(remote.completed) == len(local.completed)
+    for name in ("summary.csv", "episodes.csv", "eval.csv"):
+        assert (tmp_path / "local" / name).read_text() == (tmp_path / "ray" / name).read_text()
+    rid = remote.runs[0].run_id
+    assert (tmp_path / "ray" / "runs" / rid / "lifetimes.npz").exists()
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def test_parser_building_imports_nothing_heavy():
+    code = (
+        "import argparse, sys; from refcla.sweep import add_sweep_parser;"
+        "p = argparse.ArgumentParser(); add_sweep_parser(p.add_subparsers()); p.format_help();"
+        "print(','.join(m for m in ('numpy', 'numba', 'mujoco', 'tqdm') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
+
+
+def test_command_line_dry_run_run_and_collect(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(_spec(seeds=1)))
+    out = tmp_path / "res"
+    args = [str(path), "--out", str(out), "--no-progress"]
+    assert sweep.main([*args, "--dry-run"]) == 0
+    assert "6 runs, 0 complete" in capsys.readouterr().out
+    assert sweep.main([*args, "--jobs", "2"]) == 0
+    assert "6 completed now" in capsys.readouterr().out
+    (out / "summary.csv").unlink()
+    assert sweep.main([*args, "--collect"]) == 0
+    assert len(_rows(out / "summary.csv")) == 6
+    assert sweep.main([*args, "--set", "oops"]) == 2
+    assert "KEY=VALUE" in capsys.readouterr().err
