@@ -150,7 +150,7 @@ class InvertedDoublePendulum(PendulumTask):
         obs = self.flat_observation()
         x_tip, _, y_tip = self._tip.tolist()
         _, v1, v2 = self._qvel.tolist()
-        is_terminal = y_tip <= TIP_HEIGHT_LIMIT
+        is_terminal = terminated(y_tip)
         # Same operations, in the same order, as reward_terms (and Gym).
         reward = (
             self._alive(is_terminal)
