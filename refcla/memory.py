@@ -1,0 +1,261 @@
+r"""Memory accounting of PER and PER + CLA (Eq. (10), Table I).
+
+The paper counts memory in 8-byte *double-precision words*. One record is a
+transition :math:`(s, a, r, s')` without a done flag (Sec. III-B):
+
+.. math::  W = 2\,d_{obs} + d_{act} + 1,
+
+which is 10 words for Inverted Pendulum (:math:`d_{obs} = 4`, :math:`d_{act} = 1`) and
+24 for Inverted Double Pendulum (:math:`d_{obs} = 11`). A PER buffer of :math:`M`
+records takes :math:`M W` words. PER + CLA with :math:`N` records and :math:`S`
+segments adds (Eq. (10), whose printed form is garbled; this is the reading that
+reproduces the paper's 134 KB)
+
+.. math::  N_{Extra} = \underbrace{S \cdot \frac{\lceil \log_2 N \rceil}{64}}_{\text{pointers}}
+           + \underbrace{N}_{\text{lists}} + \underbrace{S}_{\text{boundaries}}
+
+words: :math:`S` segment pointers of :math:`\lceil \log_2 N \rceil` bits each, the lists
+(one address per slot, all lists together hold the N addresses) and the :math:`S`
+lower boundaries :math:`LB_s`. The paper's figures for IDP: PER with :math:`M = 10000`
+takes :math:`10000 \cdot 24 \cdot 8 = 1{,}920{,}000` B (1,920 KB); PER + CLA with
+:math:`N = 669`, :math:`S = 16` takes :math:`669 \cdot 24 \cdot 8 = 128{,}448` B of
+records and :math:`(16 \cdot 10/64 + 669 + 16) \cdot 8 = 5{,}500` B extra, 133,948 B
+(≈ 134 KB). Table I sets :math:`M` of equal memory beside :math:`N + N_{Extra}`.
+
+This accounting describes the algorithm, not this program. ``memory_report`` also
+gives, separately, the bytes refcla really allocates for such a buffer (``nbytes``: the
+float64 or float32 arrays, the done flags, the priorities, the sum and min trees, and
+for CLA its lists and work arrays), which are larger.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+__all__ = [
+    "TASK_SHAPES",
+    "WORD_BYTES",
+    "record_words",
+    "extra_words",
+    "equal_memory_capacity",
+    "memory_report",
+    "format_report",
+]
+
+#: Observation and action sizes (obs_dim, act_dim) of the paper's tasks (Sec. III-A).
+TASK_SHAPES: dict[str, tuple[int, int]] = {
+    "inverted_pendulum": (4, 1),
+    "inverted_double_pendulum": (11, 1),
+}
+
+#: Bytes per double-precision word.
+WORD_BYTES = 8
+
+_SCHEMES = ("uniform", "per", "per+cla", "per+smallest")
+
+
+def _check_int(name: str, v: object, low: int) -> int:
+    if isinstance(v, bool | np.bool_) or not isinstance(v, int | np.integer):
+        raise TypeError(f"{name} must be an int >= {low}, got {type(v).__name__}")
+    if v < low:
+        raise ValueError(f"{name} must be >= {low}, got {v}")
+    return int(v)
+
+
+def _check_task(task: object) -> tuple[int, int]:
+    if task not in TASK_SHAPES:
+        raise ValueError(f"unknown task {task!r}; valid tasks: {', '.join(TASK_SHAPES)}")
+    return TASK_SHAPES[task]  # type: ignore[index]
+
+
+def record_words(obs_dim: int, act_dim: int) -> int:
+    """Words per record (s, a, r, s'), without a done flag: ``2 obs_dim + act_dim + 1``."""
+    return 2 * _check_int("obs_dim", obs_dim, 1) + _check_int("act_dim", act_dim, 1) + 1
+
+
+def extra_words(capacity: int, n_segments: int) -> dict[str, float]:
+    """Eq. (10): the CLA overhead N_Extra in words, by part.
+
+    ``pointers`` = S·⌈log2 N⌉/64, ``lists`` = N, ``boundaries`` = S, and ``total``.
+    """
+    N = _check_int("capacity", capacity, 1)
+    S = _check_int("n_segments", n_segments, 1)
+    bits = (N - 1).bit_length()  # ceil(log2 N), exact for every N >= 1
+    pointers = S * bits / 64
+    return {
+        "pointers": pointers,
+        "lists": float(N),
+        "boundaries": float(S),
+        "total": pointers + N + S,
+    }
+
+
+def equal_memory_capacity(task: str, capacity: int, n_segments: int = 16) -> int:
+    """Table I: the PER capacity M whose memory equals PER + CLA at capacity N.
+
+    M = (N·W + N_Extra) / W rounded to the nearest record (halves up).
+    """
+    obs_dim, act_dim = _check_task(task)
+    W = record_words(obs_dim, act_dim)
+    total = capacity * W + extra_words(capacity, n_segments)["total"]
+    return int(math.floor(total / W + 0.5))
+
+
+def memory_report(
+    task: str,
+    scheme: str,
+    capacity: int,
+    n_segments: int = 16,
+    phi: float = 1.0,
+    dtype: type | np.dtype = np.float64,
+) -> dict:
+    """Eq. (10) and Table I for one buffer, and the bytes refcla allocates for it.
+
+    Parameters
+    ----------
+    task:
+        A key of ``TASK_SHAPES``.
+    scheme:
+        ``uniform``, ``per``, ``per+cla`` or ``per+smallest``. Only ``per+cla`` has an
+        N_Extra; the others count records only (the paper counts no sum tree).
+    capacity:
+        N (or M for PER), ``>= 1``.
+    n_segments:
+        S, ``>= 1`` (used by ``per+cla``).
+    phi:
+        φ in (0, 1] for the Table I per-N-steps costs of ``per+cla``.
+    dtype:
+        Storage dtype of the buffer whose real ``nbytes`` is reported.
+
+    Returns
+    -------
+    dict
+        ``paper``: record words, N_Extra by part, total words, bytes and KB
+        (1 KB = 1000 B, as in the paper), the PER capacity M of equal memory and the
+        Table I rows; ``allocated``: ``nbytes`` of the buffer refcla builds (without
+        the lifetime diagnostics) and ``lifetime_nbytes`` of its lifetime tracker.
+    """
+    obs_dim, act_dim = _check_task(task)
+    if scheme not in _SCHEMES:
+        raise ValueError(f"unknown scheme {scheme!r}; valid schemes: {', '.join(_SCHEMES)}")
+    N = _check_int("capacity", capacity, 1)
+    S = _check_int("n_segments", n_segments, 1)
+    if isinstance(phi, bool) or not isinstance(phi, int | float | np.integer | np.floating):
+        raise TypeError(f"phi must be a real number in (0, 1], got {type(phi).__name__}")
+    if not 0.0 < phi <= 1.0:
+        raise ValueError(f"phi must lie in (0, 1], got {phi}")
+    W = record_words(obs_dim, act_dim)
+    cla = scheme == "per+cla"
+    if cla:
+        extra = extra_words(N, S)
+    else:
+        extra = {"pointers": 0.0, "lists": 0.0, "boundaries": 0.0, "total": 0.0}
+    records_words = N * W
+    total_words = records_words + extra["total"]
+    total_bytes = total_words * WORD_BYTES
+    M = int(math.floor(total_words / W + 0.5))
+    if cla:
+        n = max(1, int(math.floor(phi * N + 0.5)))
+        table = {
+            "period_steps": N,
+            "memory_transitions": N + extra["total"] / W,
+            "inferences": N + n,
+            "sorted_elements": n,
+            "listed_elements": N,
+        }
+    else:
+        table = {
+            "period_steps": N,
+            "memory_transitions": float(N),
+            "inferences": N,
+            "sorted_elements": N if scheme != "uniform" else 0,
+            "listed_elements": 0,
+        }
+    from refcla.schemes import make_replay
+
+    options: dict = {"dtype": dtype, "track_lifetimes": True}
+    if cla:
+        options.update(n_segments=S, phi=float(phi))
+    buf = make_replay(scheme, N, obs_dim, act_dim, **options)
+    lifetime_nbytes = int(buf.lifetime.nbytes) if buf.lifetime is not None else 0
+    return {
+        "task": task,
+        "scheme": scheme,
+        "capacity": N,
+        "n_segments": S if cla else None,
+        "obs_dim": obs_dim,
+        "act_dim": act_dim,
+        "paper": {
+            "word_bytes": WORD_BYTES,
+            "record_words": W,
+            "records_words": records_words,
+            "extra_words": extra,
+            "total_words": total_words,
+            "total_bytes": total_bytes,
+            "total_kb": total_bytes / 1000.0,
+            "per_equal_memory_capacity": M,
+            "table_I": table,
+        },
+        "allocated": {
+            "dtype": np.dtype(dtype).name,
+            "nbytes": int(buf.nbytes),
+            "lifetime_nbytes": lifetime_nbytes,
+        },
+    }
+
+
+def _num(x: float) -> str:
+    if float(x).is_integer():
+        return f"{int(x):,}"
+    return f"{x:,.2f}".rstrip("0")
+
+
+def format_report(report: dict, as_json: bool = False) -> str:
+    """Render ``memory_report``'s result as a text table, or as JSON (``as_json``)."""
+    if as_json:
+        return json.dumps(report, indent=2, sort_keys=False)
+    p = report["paper"]
+    e = p["extra_words"]
+    a = report["allocated"]
+    t = p["table_I"]
+    N = report["capacity"]
+    wb = p["word_bytes"]
+    head = f"{report['task']}, scheme {report['scheme']}, capacity {N:,}"
+    if report["n_segments"] is not None:
+        head += f", S = {report['n_segments']}"
+    rows = [
+        ("record (s, a, r, s'), words", p["record_words"], p["record_words"] * wb),
+        ("records, N x record", p["records_words"], p["records_words"] * wb),
+        ("N_Extra: pointers S*ceil(log2 N)/64", e["pointers"], e["pointers"] * wb),
+        ("N_Extra: lists N", e["lists"], e["lists"] * wb),
+        ("N_Extra: boundaries S", e["boundaries"], e["boundaries"] * wb),
+        ("N_Extra: total", e["total"], e["total"] * wb),
+        ("total", p["total_words"], p["total_bytes"]),
+    ]
+    width = max(len(r[0]) for r in rows)
+    lines = [
+        head,
+        "",
+        "Paper accounting (Eq. (10), Table I; 8-byte double words)",
+        f"  {'':<{width}}  {'words':>12}  {'bytes':>12}",
+    ]
+    for label, words, nbytes in rows:
+        lines.append(f"  {label:<{width}}  {_num(words):>12}  {_num(nbytes):>12}")
+    lines += [
+        f"  total: {_num(p['total_bytes'])} B = {p['total_kb']:,.3f} KB (1 KB = 1000 B)",
+        f"  PER capacity M of equal memory: {p['per_equal_memory_capacity']:,}",
+        "",
+        f"Table I, per {t['period_steps']:,} steps",
+        f"  memory size (transitions)  {_num(round(t['memory_transitions'], 3))}",
+        f"  inferences                 {t['inferences']:,}",
+        f"  sorted elements            {t['sorted_elements']:,}",
+        f"  listed elements            {t['listed_elements']:,}",
+        "",
+        f"Allocated by refcla ({a['dtype']} storage; not the paper's accounting)",
+        f"  buffer nbytes              {a['nbytes']:,} B",
+        f"  lifetime diagnostics       {a['lifetime_nbytes']:,} B",
+    ]
+    return "\n".join(lines)
