@@ -90,7 +90,6 @@ def replay_sample(
     sums,
     mins,
     size,
-    n_filled,
     uniforms,
     beta,
     global_norm,
@@ -110,8 +109,8 @@ def replay_sample(
 ):
     """Stratified PER sample, IS weights and gather, fused (Alg. 1 l. 14–15, Eq. (8)).
 
-    Returns 0, or 1 (and writes nothing) when a uniform lies outside [0, 1).
-    Requires a positive total mass and ``n_filled >= 1``.
+    Returns 0, or 1 (and writes nothing) when a uniform lies outside [0, 1). Requires a
+    positive total mass; ``global_norm`` requires the min tree ``mins``.
     """
     K = uniforms.shape[0]
     for k in range(K):
@@ -125,8 +124,9 @@ def replay_sample(
         out_prob[k] = (k + uniforms[k]) * total / K
     tree_descend(sums, size, out_prob, out_idx)
     # Eq. (7) for the sampled transitions, and the smallest mass for Eq. (8).
-    m_min = mins[1]
-    if not global_norm:
+    if global_norm:
+        m_min = mins[1]
+    else:
         m_min = np.inf
         for k in range(K):
             m = sums[size + out_idx[k]]
@@ -137,14 +137,19 @@ def replay_sample(
         out_prob[k] = m / total
         # Eq. (8) normalised by max w: (P(j) / P_min)^(-beta) = (m_j / m_min)^(-beta).
         out_w[k] = (m / m_min) ** (-beta)
-    # Gather s, a, r, s', done.
+    # Gather s, a, r, s', done: one array at a time, so each loop streams one source.
     obs_dim = obs.shape[1]
     act_dim = act.shape[1]
     for k in range(K):
         j = out_idx[k]
         for d in range(obs_dim):
             out_obs[k, d] = obs[j, d]
+    for k in range(K):
+        j = out_idx[k]
+        for d in range(obs_dim):
             out_next_obs[k, d] = next_obs[j, d]
+    for k in range(K):
+        j = out_idx[k]
         for d in range(act_dim):
             out_act[k, d] = act[j, d]
         out_rew[k] = rew[j]
@@ -171,10 +176,11 @@ def replay_update(sums, mins, size, p, max_p, n_filled, indices, td_errors, alph
         d = td_errors[k]
         if not (d - d == 0.0):  # NaN or +-inf
             return 3
-        m = (abs(d) + eps) ** alpha
+        m = (abs(d) + eps) ** alpha  # Eq. (6), leaf mass p**alpha of Eq. (7)
         if not (m > 0.0 and m <= m_max):
             return 4
         masses[k] = m
+    with_min = mins.shape[0] > 0
     top = max_p[0]
     for k in range(K):
         j = indices[k]
@@ -182,10 +188,10 @@ def replay_update(sums, mins, size, p, max_p, n_filled, indices, td_errors, alph
         p[j] = pk
         if pk > top:
             top = pk
-        m = masses[k]
         node = size + j
-        sums[node] = m
-        mins[node] = m
+        sums[node] = masses[k]
+        if with_min:
+            mins[node] = masses[k]
         nodes[k] = node
     tree_fix_paths(sums, mins, size, nodes)
     max_p[0] = top
@@ -379,13 +385,18 @@ class PrioritizedReplay:
         # Sum and min trees over the masses p**alpha (layout: refcla.sumtree).
         self._tsize = tree_size(n)
         self._sums = np.zeros(2 * self._tsize, dtype=np.float64)
-        self._mins = np.full(2 * self._tsize, np.inf, dtype=np.float64)
+        # The min tree is kept only when something reads it (global IS weights, or the
+        # "replace the smallest" policy); otherwise an empty array switches it off.
+        self._global = weight_norm == "global"
+        self._smallest = replacement == "smallest"
+        if self._global or self._smallest:
+            self._mins = np.full(2 * self._tsize, np.inf, dtype=np.float64)
+        else:
+            self._mins = np.empty(0, dtype=np.float64)
         # Historical maximum priority, p_1 = 1 (Alg. 1 l. 3).
         self._max_p = np.ones(1, dtype=np.float64)
         # Largest admissible mass: N of them still sum to a finite total.
         self._m_max = float(np.finfo(np.float64).max) / n
-        self._global = weight_norm == "global"
-        self._smallest = replacement == "smallest"
         self._wp = 0  # Alg. 1 l. 4: kappa = 0
         self._size = 0
         self._steps = 0
@@ -518,7 +529,6 @@ class PrioritizedReplay:
             self._sums,
             self._mins,
             self._tsize,
-            self._size,
             uniforms,
             beta,
             self._global,

@@ -18,6 +18,11 @@ and ``2i + 1``, and leaf ``j`` lives at node ``size + j``. Node 0 is unused. Lea
 were never set (including the padding leaves ``capacity .. size - 1``) hold 0 in the sum
 tree and ``+inf`` in the min tree, so they carry no mass and are never the minimum.
 
+The min tree is optional in the kernels: pass an empty ``mins`` array (length 0) and
+only the sum tree is maintained. ``PrioritizedReplay`` does so unless it needs the
+minimum (global IS-weight normalisation, or "replace the smallest" replacement); the
+``SumTree`` class always keeps both.
+
 Drift policy
 ------------
 Internal nodes are **never** updated by adding a delta. After a leaf changes, every
@@ -89,15 +94,16 @@ def tree_depth(size):
 def tree_fix_paths(sums, mins, size, nodes):
     """Recompute all ancestors of the leaf nodes ``nodes`` (overwritten), level by level.
 
-    Every ancestor becomes ``left + right`` and ``min(left, right)`` of its current
-    children: the drift policy. All leaves sit at the same depth, so one pass per level
-    fixes every path, and a node shared by several paths is recomputed from its final
-    children: the result does not depend on the order of ``nodes``. Near the root, where
-    a level has at most ``2 * len(nodes)`` nodes, the whole level is recomputed in one
-    contiguous sweep instead (same values, since every other node already equals the
-    function of its children).
+    Every ancestor becomes ``left + right`` (and ``min(left, right)`` when ``mins`` is
+    not empty) of its current children: the drift policy. All leaves sit at the same
+    depth, so one pass per level fixes every path, and a node shared by several paths is
+    recomputed from its final children: the result does not depend on the order of
+    ``nodes``. Near the root, where a level has at most ``2 * len(nodes)`` nodes, the
+    whole level is recomputed in one contiguous sweep instead (same values, since every
+    other node already equals the function of its children).
     """
     K = nodes.shape[0]
+    with_min = mins.shape[0] > 0
     width = size
     while width > 1:
         width >>= 1  # the parent level holds nodes [width, 2 * width)
@@ -105,18 +111,24 @@ def tree_fix_paths(sums, mins, size, nodes):
             for node in range(width, 2 * width):
                 left = 2 * node
                 sums[node] = sums[left] + sums[left + 1]
-                a = mins[left]
-                b = mins[left + 1]
-                mins[node] = a if a <= b else b
+            if with_min:
+                for node in range(width, 2 * width):
+                    left = 2 * node
+                    a = mins[left]
+                    b = mins[left + 1]
+                    mins[node] = a if a <= b else b
         else:
             for k in range(K):
                 node = nodes[k] >> 1
                 nodes[k] = node
                 left = 2 * node
                 sums[node] = sums[left] + sums[left + 1]
-                a = mins[left]
-                b = mins[left + 1]
-                mins[node] = a if a <= b else b
+            if with_min:
+                for k in range(K):
+                    left = 2 * nodes[k]
+                    a = mins[left]
+                    b = mins[left + 1]
+                    mins[left >> 1] = a if a <= b else b
 
 
 @njit(cache=True)
@@ -146,16 +158,19 @@ def tree_descend(sums, size, queries, out):
 @njit(cache=True)
 def tree_set_one(sums, mins, size, index, value):
     """Set leaf ``index`` to ``value`` and recompute its path to the root."""
+    with_min = mins.shape[0] > 0
     node = size + index
     sums[node] = value
-    mins[node] = value
+    if with_min:
+        mins[node] = value
     node >>= 1
     while node >= 1:
         left = 2 * node
         sums[node] = sums[left] + sums[left + 1]
-        a = mins[left]
-        b = mins[left + 1]
-        mins[node] = a if a <= b else b
+        if with_min:
+            a = mins[left]
+            b = mins[left + 1]
+            mins[node] = a if a <= b else b
         node >>= 1
 
 
@@ -164,11 +179,13 @@ def tree_set(sums, mins, size, indices, values):
     """Set leaves ``indices[k]`` to ``values[k]`` in order (a repeated index keeps the last),
     then recompute the paths as left + right (never by adding a delta)."""
     K = indices.shape[0]
+    with_min = mins.shape[0] > 0
     nodes = np.empty(K, dtype=np.int64)
     for k in range(K):
         node = size + indices[k]
         sums[node] = values[k]
-        mins[node] = values[k]
+        if with_min:
+            mins[node] = values[k]
         nodes[k] = node
     tree_fix_paths(sums, mins, size, nodes)
 
@@ -201,6 +218,7 @@ def tree_swap(sums, mins, size, a, b):
     """Exchange leaves ``a[k]`` and ``b[k]`` for ``k = 0, 1, ...`` in order, then recompute
     the paths of every leaf touched."""
     K = a.shape[0]
+    with_min = mins.shape[0] > 0
     nodes = np.empty(2 * K, dtype=np.int64)
     for k in range(K):
         na = size + a[k]
@@ -208,9 +226,10 @@ def tree_swap(sums, mins, size, a, b):
         s = sums[na]
         sums[na] = sums[nb]
         sums[nb] = s
-        m = mins[na]
-        mins[na] = mins[nb]
-        mins[nb] = m
+        if with_min:
+            m = mins[na]
+            mins[na] = mins[nb]
+            mins[nb] = m
         nodes[2 * k] = na
         nodes[2 * k + 1] = nb
     tree_fix_paths(sums, mins, size, nodes)
@@ -219,12 +238,14 @@ def tree_swap(sums, mins, size, a, b):
 @njit(cache=True)
 def tree_rebuild(sums, mins, size):
     """Recompute every internal node bottom-up from the leaves."""
+    with_min = mins.shape[0] > 0
     for node in range(size - 1, 0, -1):
         left = 2 * node
         sums[node] = sums[left] + sums[left + 1]
-        a = mins[left]
-        b = mins[left + 1]
-        mins[node] = a if a <= b else b
+        if with_min:
+            a = mins[left]
+            b = mins[left + 1]
+            mins[node] = a if a <= b else b
 
 
 def _as_addresses(indices: object, capacity: int, name: str) -> np.ndarray:

@@ -1,0 +1,244 @@
+"""Benchmark of one PER cycle: refcla.replay.PrioritizedReplay against cpprb.
+
+One cycle (issue 2) is what a training step asks of the buffer:
+
+1. sample K = 64 transitions (stratified, with IS weights, Eq. (8)) and gather s, a, r,
+   s', done at the inverted-double-pendulum record shape (obs 11, act 1);
+2. update the 64 priorities with new TD errors.
+
+For each capacity N the buffer is filled with N random transitions, every priority is
+set once from random TD errors (so that the tree is not flat), and then blocks of cycles
+are timed. refcla and cpprb blocks alternate, so both see the same machine load. The
+table reports the median over the repeats of the mean time per cycle in a block.
+
+Start-up: the time of the first ``sample`` call in a fresh process, cold (empty Numba
+cache: every kernel compiles) and warm (a second process that loads the cache).
+
+Usage::
+
+    OPENBLAS_NUM_THREADS=1 python validation/benchmarks/replay.py [--quick]
+
+Writes ``results/replay.json`` next to this file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+OBS_DIM, ACT_DIM, K = 11, 1, 64
+ALPHA, EPS, BETA = 0.6, 1e-6, 0.4
+HERE = Path(__file__).resolve().parent
+
+
+def _fill_refcla(n: int, rng: np.random.Generator):
+    from refcla.replay import PrioritizedReplay
+
+    buf = PrioritizedReplay(n, OBS_DIM, ACT_DIM, alpha=ALPHA, epsilon=EPS, track_lifetimes=False)
+    obs = rng.normal(size=(n, OBS_DIM))
+    act = rng.normal(size=(n, ACT_DIM))
+    rew = rng.normal(size=n)
+    nxt = rng.normal(size=(n, OBS_DIM))
+    for i in range(n):
+        buf.add(obs[i], act[i], rew[i], nxt[i], False)
+    for s in range(0, n, 4096):
+        idx = np.arange(s, min(n, s + 4096), dtype=np.int64)
+        buf.update_priorities(idx, rng.normal(size=idx.size))
+    return buf
+
+
+def _fill_cpprb(n: int, rng: np.random.Generator):
+    import cpprb
+
+    env = {
+        "obs": {"shape": OBS_DIM},
+        "act": {"shape": ACT_DIM},
+        "rew": {},
+        "next_obs": {"shape": OBS_DIM},
+        "done": {},
+    }
+    buf = cpprb.PrioritizedReplayBuffer(n, env, alpha=ALPHA, eps=EPS)
+    for s in range(0, n, 4096):
+        m = min(n, s + 4096) - s
+        buf.add(
+            obs=rng.normal(size=(m, OBS_DIM)),
+            act=rng.normal(size=(m, ACT_DIM)),
+            rew=rng.normal(size=m),
+            next_obs=rng.normal(size=(m, OBS_DIM)),
+            done=np.zeros(m),
+        )
+    for s in range(0, n, 4096):
+        idx = np.arange(s, min(n, s + 4096))
+        buf.update_priorities(idx, np.abs(rng.normal(size=idx.size)))
+    return buf
+
+
+def _time_block(cycle, tds: np.ndarray) -> float:
+    """Mean seconds per cycle over one block (one TD-error row per cycle)."""
+    t0 = time.perf_counter()
+    for td in tds:
+        cycle(td)
+    return (time.perf_counter() - t0) / tds.shape[0]
+
+
+def bench_cycles(sizes: list[int], repeats: int, block: int, seed: int = 0) -> list[dict]:
+    rng = np.random.default_rng(seed)
+    try:
+        import cpprb  # noqa: F401
+
+        have_cpprb = True
+    except ImportError:
+        have_cpprb = False
+    rows = []
+    for n in sizes:
+        ours = _fill_refcla(n, rng)
+        sample_rng = np.random.default_rng(seed + 1)
+
+        def cycle_ours(td, buf=ours, g=sample_rng):
+            b = buf.sample(K, g, BETA)
+            buf.update_priorities(b.indices, td)
+
+        theirs = _fill_cpprb(n, rng) if have_cpprb else None
+
+        def cycle_cpprb(td, buf=theirs):
+            s = buf.sample(K, beta=BETA)
+            buf.update_priorities(s["indexes"], td)
+
+        tds = np.abs(rng.normal(size=(block, K)))
+        cycle_ours(tds[0])  # compile / warm up
+        if have_cpprb:
+            cycle_cpprb(tds[0])
+        t_ours, t_cpprb = [], []
+        for _ in range(repeats):
+            t_ours.append(_time_block(cycle_ours, tds))
+            if have_cpprb:
+                t_cpprb.append(_time_block(cycle_cpprb, tds))
+        row = {
+            "N": n,
+            "refcla_us": statistics.median(t_ours) * 1e6,
+            "refcla_us_all": [t * 1e6 for t in t_ours],
+        }
+        if have_cpprb:
+            row["cpprb_us"] = statistics.median(t_cpprb) * 1e6
+            row["cpprb_us_all"] = [t * 1e6 for t in t_cpprb]
+            row["speedup"] = row["cpprb_us"] / row["refcla_us"]
+        rows.append(row)
+        print(_format_row(row), flush=True)
+    return rows
+
+
+_STARTUP = r"""
+import time
+t0 = time.perf_counter()
+import numpy as np
+from refcla.replay import PrioritizedReplay
+t1 = time.perf_counter()
+buf = PrioritizedReplay(1000, 11, 1)
+rng = np.random.default_rng(0)
+for i in range(100):
+    buf.add(np.zeros(11), np.zeros(1), 0.0, np.zeros(11), False)
+t2 = time.perf_counter()
+b = buf.sample(64, rng, 0.4)
+t3 = time.perf_counter()
+buf.update_priorities(b.indices, np.ones(64))
+t4 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2, t4 - t3)
+"""
+
+
+def bench_startup(repeats: int) -> dict:
+    """Cold (empty Numba cache) and warm (cache filled) first-sample times, fresh processes."""
+    out = {"cold": [], "warm": []}
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache, OPENBLAS_NUM_THREADS="1")
+            for kind in ("cold", "warm"):
+                res = subprocess.run(
+                    [sys.executable, "-c", _STARTUP],
+                    env=env,
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                )
+                imp, first_add, first_sample, first_update = map(float, res.stdout.split())
+                out[kind].append(
+                    {
+                        "import_s": imp,
+                        "first_adds_s": first_add,
+                        "first_sample_s": first_sample,
+                        "first_update_s": first_update,
+                    }
+                )
+    summary = {}
+    for kind, runs in out.items():
+        summary[kind] = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
+    summary["repeats"] = repeats
+    return summary
+
+
+def _format_row(row: dict) -> str:
+    s = f"N = {row['N']:>8,d}   refcla {row['refcla_us']:7.2f} us"
+    if "cpprb_us" in row:
+        s += f"   cpprb {row['cpprb_us']:7.2f} us   speed-up {row['speedup']:5.2f}x"
+    return s
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, N up to 1e5")
+    ap.add_argument("--repeats", type=int, default=None)
+    ap.add_argument("--no-startup", action="store_true")
+    args = ap.parse_args()
+    sizes = [10**3, 10**4, 10**5] if args.quick else [10**3, 10**4, 10**5, 10**6]
+    repeats = args.repeats or (3 if args.quick else 9)
+    print(f"PER cycle (sample K={K} + gather + update), obs {OBS_DIM}, act {ACT_DIM}")
+    rows = bench_cycles(sizes, repeats=repeats, block=2000)
+    startup = None if args.no_startup else bench_startup(repeats=3)
+    if startup:
+        for kind in ("cold", "warm"):
+            s = startup[kind]
+            print(
+                f"{kind:>4} start: import {s['import_s']:.3f} s, first sample "
+                f"{s['first_sample_s']:.3f} s, first update {s['first_update_s']:.3f} s"
+            )
+    import numba
+
+    try:
+        import cpprb
+
+        cpprb_version = getattr(cpprb, "__version__", "installed")
+    except ImportError:
+        cpprb_version = None
+    result = {
+        "benchmark": "PER cycle: sample K=64 with IS weights and gather, update 64 priorities",
+        "shape": {"obs": OBS_DIM, "act": ACT_DIM, "K": K},
+        "statistic": "median over repeats of the mean time per cycle in a block of 2000",
+        "repeats": repeats,
+        "cycles": rows,
+        "startup": startup,
+        "versions": {
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "numba": numba.__version__,
+            "cpprb": cpprb_version,
+        },
+        "machine": platform.machine(),
+    }
+    out = HERE / "results" / "replay.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {out.relative_to(HERE.parent.parent)}")
+
+
+if __name__ == "__main__":
+    main()
