@@ -1,0 +1,117 @@
+"""Eq. (10) and Table I accounting: the paper's figures, and refcla's real bytes apart."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from refcla import memory
+from refcla.cli import main
+from refcla.schemes import make_replay
+
+IDP = "inverted_double_pendulum"
+IP = "inverted_pendulum"
+
+
+def test_record_words_are_the_papers():
+    assert memory.record_words(*memory.TASK_SHAPES[IP]) == 10
+    assert memory.record_words(*memory.TASK_SHAPES[IDP]) == 24
+
+
+def test_idp_per_m10000_is_1920_kb():
+    r = memory.memory_report(task=IDP, scheme="per", capacity=10000, n_segments=16)
+    p = r["paper"]
+    assert p["records_words"] == 240_000
+    assert p["extra_words"]["total"] == 0
+    assert p["total_bytes"] == 1_920_000
+    assert p["total_kb"] == 1920
+    assert p["per_equal_memory_capacity"] == 10000
+
+
+def test_idp_per_cla_n669_is_134_kb():
+    r = memory.memory_report(task=IDP, scheme="per+cla", capacity=669, n_segments=16)
+    p = r["paper"]
+    e = p["extra_words"]
+    assert p["records_words"] * 8 == 128_448
+    assert e["pointers"] == 16 * 10 / 64 == 2.5  # ceil(log2 669) = 10 bits
+    assert e["lists"] == 669 and e["boundaries"] == 16
+    assert e["total"] * 8 == 5_500
+    assert p["total_bytes"] == 133_948
+    assert round(p["total_kb"]) == 134
+    # M of equal memory: 16,743.5 words / 24 = 697.6 records, to the nearest: 698.
+    assert p["per_equal_memory_capacity"] == 698
+    assert memory.equal_memory_capacity(IDP, 669, n_segments=16) == 698
+
+
+@given(N=st.integers(1, 2**40), S=st.integers(1, 64))
+def test_pointer_bits_are_ceil_log2(N, S):
+    e = memory.extra_words(N, S)
+    exact = 0 if N == 1 else math.ceil(math.log2(N))  # float log2 is exact enough here
+    assert e["pointers"] * 64 == S * exact
+    assert e["lists"] == N and e["boundaries"] == S
+
+
+def test_table_i_rows():
+    r = memory.memory_report(task=IP, scheme="per+cla", capacity=1000, n_segments=16, phi=0.25)
+    t = r["paper"]["table_I"]
+    assert t["inferences"] == 1000 + 250  # (1 + phi) N per N steps
+    assert t["sorted_elements"] == 250 and t["listed_elements"] == 1000
+    per = memory.memory_report(task=IP, scheme="per", capacity=1000)["paper"]["table_I"]
+    assert per["inferences"] == 1000 and per["sorted_elements"] == 1000
+
+
+@pytest.mark.parametrize("scheme", ["uniform", "per", "per+cla", "per+smallest"])
+def test_allocated_bytes_are_the_real_buffers(scheme):
+    r = memory.memory_report(task=IDP, scheme=scheme, capacity=100, n_segments=8)
+    options = {"n_segments": 8} if scheme == "per+cla" else {}
+    buf = make_replay(scheme, 100, 11, 1, **options)
+    assert r["allocated"]["nbytes"] == buf.nbytes
+    assert r["allocated"]["lifetime_nbytes"] == buf.lifetime.nbytes
+    # Real bytes exceed the paper's count (done flags, priorities, trees, work arrays).
+    assert r["allocated"]["nbytes"] > r["paper"]["total_bytes"]
+    r32 = memory.memory_report(task=IDP, scheme=scheme, capacity=100, dtype=np.float32)
+    assert r32["allocated"]["nbytes"] < r["allocated"]["nbytes"]
+    assert r32["paper"] == memory.memory_report(task=IDP, scheme=scheme, capacity=100)["paper"]
+
+
+def test_format_report_text_and_json():
+    r = memory.memory_report(task=IDP, scheme="per+cla", capacity=669, n_segments=16)
+    text = memory.format_report(r)
+    for needle in ("128,448", "5,500", "133,948", "698", "N_Extra: pointers", "nbytes"):
+        assert needle in text
+    assert json.loads(memory.format_report(r, as_json=True)) == json.loads(json.dumps(r))
+
+
+def test_cli_memory(capsys):
+    assert main(["memory", "--task", IDP, "--scheme", "per", "--capacity", "10000"]) == 0
+    assert "1,920,000" in capsys.readouterr().out
+    code = main(["memory", "--scheme", "per+cla", "--capacity", "669", "--json"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["paper"]["total_bytes"] == 133_948
+    assert main(["memory", "--capacity", "0"]) == 2
+    assert "capacity" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "kwargs, exc",
+    [
+        (dict(task="cartpole"), ValueError),
+        (dict(scheme="dqn"), ValueError),
+        (dict(capacity=0), ValueError),
+        (dict(capacity=True), TypeError),
+        (dict(capacity=10.0), TypeError),
+        (dict(n_segments=0), ValueError),
+        (dict(phi=0.0), ValueError),
+        (dict(phi="1"), TypeError),
+    ],
+)
+def test_rejects_bad_arguments(kwargs, exc):
+    args = dict(task=IDP, scheme="per+cla", capacity=669, n_segments=16) | kwargs
+    with pytest.raises(exc):
+        memory.memory_report(**args)
