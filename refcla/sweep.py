@@ -25,7 +25,8 @@ structure as JSON (any Python)::
 
     [full]                               # applied by --full: the paper-sized sweep
     seeds = 30
-    config = { steps = 100000 }
+    config = { steps = 100000 }          # merged into [config]
+    # grid = [...]                       # if given, replaces the [[grid]] list
 
     [[grid]]
     label = "PER M=10000"                # legend text of the figure scripts
@@ -141,7 +142,7 @@ _SPEC_KEYS = {
     "grid",
 }
 _GRID_KEYS = {"label", "config", *_AXES}
-_FULL_KEYS = {"seeds", "config"}
+_FULL_KEYS = {"seeds", "config", "grid"}
 _KEY_COLUMNS = ("run_id", "label", "task", "scheme", "capacity", "phi", "seed")
 _EPISODE_COLUMNS = ("episode", "step", "return", "length")
 _EVAL_COLUMNS = ("step", "mean_return", "min_return", "max_return")
@@ -228,11 +229,13 @@ def resolve_spec(
     config = dict(config)
     top_seeds = _seed_list(spec.get("seeds", 1), "seeds")
     grids = spec.get("grid")
-    if not isinstance(grids, list) or not grids:
-        raise ValueError("a spec needs at least one [[grid]] table")
     fullspec = spec.get("full", {})
     if not isinstance(fullspec, dict) or set(fullspec) - _FULL_KEYS:
         raise ValueError(f"full must be a table with keys among {sorted(_FULL_KEYS)}")
+    if full and "grid" in fullspec:
+        grids = fullspec["grid"]
+    if not isinstance(grids, list) or not grids:
+        raise ValueError("a spec needs at least one [[grid]] table")
     if full:
         if "seeds" in fullspec:
             top_seeds = _seed_list(fullspec["seeds"], "full.seeds")
