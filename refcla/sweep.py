@@ -464,7 +464,8 @@ def synthetic_run(config: dict, out: str | os.PathLike) -> dict:
     """A fast, deterministic stand-in for :func:`train_run` that writes the same files.
 
     The returns follow a noisy saturating learning curve seeded by ``seed``; lifetimes
-    are all equal to the capacity. For testing the sweep machinery and the figure
+    are all equal to the capacity; ``per+cla`` runs get Fig. 4 boundary records swapped
+    with probability 2K/N. For testing the sweep machinery and the figure
     scripts without training (``run = "refcla.sweep:synthetic_run"``). Extra keys:
     ``synthetic_episode_length`` (default 50), ``synthetic_sleep`` (seconds per run).
     """
@@ -504,13 +505,23 @@ def synthetic_run(config: dict, out: str | os.PathLike) -> dict:
         w.writerows((s, repr(m), repr(lo), repr(hi)) for s, m, lo, hi in evals)
     n_rec = max(0, steps - capacity)
     birth = np.arange(n_rec, dtype=np.int64)
-    np.savez_compressed(
-        out / "lifetimes.npz",
-        lifetime=np.full(n_rec, capacity, dtype=np.int64),
-        birth=birth,
-        overwrite_step=birth + capacity,
-        swaps=np.zeros(n_rec, dtype=np.int64),
-    )
+    arrays = {
+        "lifetime": np.full(n_rec, capacity, dtype=np.int64),
+        "birth": birth,
+        "overwrite_step": birth + capacity,
+        "swaps": np.zeros(n_rec, dtype=np.int64),
+    }
+    if config.get("scheme") == "per+cla":  # Fig. 4 records: swapped with chance 2K/N
+        k = int(config.get("batch_size", 64))
+        n_b = max(0, steps - capacity)
+        cause = np.where(rng.random(n_b) < 2 * k / capacity, rng.integers(1, 3, n_b), 0)
+        arrays.update(
+            boundary_step=np.arange(capacity, capacity + n_b, dtype=np.int64),
+            boundary_address=np.arange(n_b, dtype=np.int64) % capacity,
+            boundary_cause=cause.astype(np.int64),
+            boundary_segment=rng.integers(0, int(config.get("n_segments", 16)), n_b),
+        )
+    np.savez_compressed(out / "lifetimes.npz", **arrays)
     summary = {
         "task": config.get("task"),
         "scheme": config.get("scheme"),
@@ -871,9 +882,10 @@ def _overrides(items: Sequence[str] | None) -> dict:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    spec = resolve_spec(
-        load_spec(args.spec), full=args.full, seeds=args.seeds, overrides=_overrides(args.set)
-    )
+    raw = load_spec(args.spec)
+    if args.run is not None:
+        raw = dict(raw, run=args.run)
+    spec = resolve_spec(raw, full=args.full, seeds=args.seeds, overrides=_overrides(args.set))
     out = Path(args.out) if args.out else Path("runs") / "sweeps" / spec["name"]
     if args.collect:
         if not (out / "spec.json").exists():
@@ -923,6 +935,12 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
         "--set", action="append", metavar="KEY=VALUE", help="TrainConfig field for every run"
     )
     p.add_argument("--retries", type=int, default=1, help="retries of a failed run (default 1)")
+    p.add_argument(
+        "--run",
+        default=None,
+        metavar="MODULE:FUNCTION",
+        help="run function instead of the spec's (e.g. refcla.sweep:synthetic_run)",
+    )
     p.add_argument("--dry-run", action="store_true", help="list the runs and their status")
     p.add_argument("--collect", action="store_true", help="only rewrite the tidy tables")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
