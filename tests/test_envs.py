@@ -358,6 +358,7 @@ def test_flat_observation_option_equals_concatenated_dict(name):
 
 
 def test_flat_obs_flattening_rule():
+    assert envs.flat_observation is envs.flat_obs
     ordered = collections.OrderedDict(b=np.array([1.0]), a=np.array([[2.0, 3.0]]))
     np.testing.assert_array_equal(envs.flat_obs(ordered), [1.0, 2.0, 3.0])
     plain = {"b": np.array([1.0]), "a": np.array([2.0, 3.0])}

@@ -17,8 +17,8 @@ terminations and reset noise::
 * :func:`load` builds a task by name (:data:`TASK_NAMES`), :data:`TASKS` holds each
   task's static :class:`TaskInfo` (``obs_dim``, ``act_dim``, ``action_bound``,
   ``solved_threshold``, ``max_steps``, ...).
-* :func:`flat_obs` gives a time step's observation as one vector; pass
-  ``flat_observation=True`` to :func:`load` to get it without a copy.
+* :func:`flat_obs` (alias ``flat_observation``) gives a time step's observation as one
+  vector; pass ``flat_observation=True`` to :func:`load` to get it without a copy.
 * :class:`GymnasiumAdapter` offers Gymnasium's ``reset``/``step`` API.
 
 Module map: ``models`` (MJCF text), ``task`` (shared task machinery, reset noise as an
@@ -34,12 +34,16 @@ from refcla.envs.inverted_pendulum import InvertedPendulum
 from refcla.envs.registry import TASK_NAMES, TASKS, TaskInfo, load
 from refcla.envs.task import PendulumTask
 
+#: Alias of :func:`flat_obs` (the name the training loop imports).
+flat_observation = flat_obs
+
 __all__ = [
     "load",
     "TASKS",
     "TASK_NAMES",
     "TaskInfo",
     "flat_obs",
+    "flat_observation",
     "FLAT_KEY",
     "GymnasiumAdapter",
     "Environment",
