@@ -1,0 +1,278 @@
+"""The adapter protocol: how the kit calls a foreign implementation, in Python or over a pipe.
+
+An *adapter* is any Python object with one method per unit it implements. The kit
+calls ``adapter.METHOD(**inputs)`` with the case's inputs (group parameters merged with
+the test's own), decoded: arrays as NumPy arrays (float64, int64 or bool), scalars as
+``int``/``float``/``bool``/``str``, nested lists and dicts as such. The method returns a
+``dict`` whose keys include every key of the case's ``expected``; values may be NumPy
+arrays, nested lists or scalars. A method that is missing, or that raises
+``NotImplementedError`` (or :class:`Skip`), makes the case *skipped*; any other exception
+fails the case with its message.
+
+``MODULE:OBJECT`` names an adapter: ``MODULE`` is imported, ``OBJECT`` is looked up in
+it (dots allowed), and a class is instantiated without arguments.
+
+For a non-Python implementation, ``--exec 'CMD'`` starts ``CMD`` (split like a shell
+command line, run without a shell) and speaks JSON lines over its stdin and stdout, one
+request per case and one response per request, in order::
+
+    -> {"id": 7, "method": "sumtree", "inputs": {...}}
+    <- {"id": 7, "outputs": {...}}        or  {"id": 7, "skip": "why"}
+                                          or  {"id": 7, "error": "message"}
+
+Inputs are sent in the typed encoding of the case files (``refcla.golden.format``);
+outputs may use it too, or plain JSON numbers and nested lists (a plain JSON number
+that must match exactly should be written with 17 significant digits, or as an
+``{"f64": hex}`` object). The kit closes stdin when it is done; the process should then
+exit. Anything the process writes to stderr is passed through.
+
+:data:`METHODS` lists every method with its unit, its inputs and its outputs; the
+reference adapter ``refcla.golden.adapters.refcla_adapter`` documents each in detail.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import queue
+import shlex
+import subprocess
+import threading
+from typing import Any
+
+from refcla.golden.format import decode, encode
+
+__all__ = [
+    "METHODS",
+    "Skip",
+    "AdapterError",
+    "Client",
+    "PythonClient",
+    "ExecClient",
+    "load_adapter",
+    "open_client",
+]
+
+#: method -> (unit, inputs, outputs). Inputs in brackets are optional.
+METHODS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
+    "sumtree": (
+        "sumtree",
+        ("capacity", "set_indices", "set_values", "queries"),
+        ("leaves", "total", "indices"),
+    ),
+    "stratified_sample": (
+        "sampling",
+        ("capacity", "alpha", "epsilon", "td_errors", "uniforms", "beta", "weight_norm"),
+        ("priorities", "indices", "probabilities", "weights"),
+    ),
+    "beta_schedule": ("beta", ("start", "increment", "end", "n_batches"), ("beta",)),
+    "replay_writes": (
+        "replacement",
+        ("capacity", "alpha", "epsilon", "replacement", "ops"),
+        ("addresses", "priorities", "max_priority", "write_pointer"),
+    ),
+    "segment_table": ("segment_table", ("n", "n_segments", "C"), ("F", "rank_segment", "sizes")),
+    "segment": (
+        "segmentation",
+        ("td_abs", "kappa", "phi", "n_segments", "C"),
+        ("n_fresh", "lower_bounds", "lengths", "lists", "segment_of"),
+    ),
+    "classification_swap": (
+        "classification_swap",
+        (
+            "capacity",
+            "frozen_fraction",
+            "lower_bounds",
+            "lengths",
+            "lists",
+            "s_ptr",
+            "contents",
+            "steps",
+        ),
+        ("frozen_length", "steps"),
+    ),
+    "lifetimes": (
+        "lifetimes",
+        ("capacity", "ops"),
+        ("lifetimes", "births", "overwrite_steps", "swap_counts", "birth", "swaps"),
+    ),
+    "memory": (
+        "memory",
+        ("record_words", "capacity", "n_segments", "scheme"),
+        ("extra_words", "total_words", "total_bytes"),
+    ),
+    "mlp": (
+        "networks",
+        ("weights", "biases", "activations", "x", "grad_out"),
+        ("y", "grad_x", "grad_weights", "grad_biases"),
+    ),
+    "optimizer_step": (
+        "optimizers",
+        ("kind", "lr", "params", "grads", "state", "steps"),
+        ("params", "state"),
+    ),
+    "ddpg_update": ("ddpg", ("config", "weights", "batch", "is_weights"), ("td_errors", "weights")),
+    "env_rollout": ("envs", ("task", "reset_draws", "actions"), ("observations", "rewards")),
+    "end_to_end": ("end_to_end", ("config",), ("episode_returns", "lifetime_histogram")),
+}
+
+
+class Skip(Exception):  # noqa: N818 - it is a signal, not an error
+    """Raise from an adapter method to report the case as skipped (with a reason)."""
+
+
+class AdapterError(RuntimeError):
+    """The adapter could not be loaded or broke the protocol."""
+
+
+class Client:
+    """What the runner talks to: ``call(method, inputs) -> outputs``; raises :class:`Skip`."""
+
+    name = "adapter"
+
+    def call(self, method: str, inputs: dict) -> dict:  # pragma: no cover - interface
+        """Run one case; return its outputs or raise :class:`Skip`."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release resources (end a subprocess)."""
+
+    def __enter__(self) -> Client:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class PythonClient(Client):
+    """Calls methods of a Python adapter object."""
+
+    def __init__(self, adapter: Any, name: str | None = None) -> None:
+        self.adapter = adapter
+        self.name = name or type(adapter).__name__
+
+    def call(self, method: str, inputs: dict) -> dict:
+        """Call ``adapter.method(**inputs)``; missing or ``NotImplementedError`` skips."""
+        fn = getattr(self.adapter, method, None)
+        if fn is None or not callable(fn):
+            raise Skip(f"{self.name} has no method {method}")
+        try:
+            out = fn(**inputs)
+        except NotImplementedError as exc:
+            raise Skip(str(exc) or f"{method} not implemented") from exc
+        if out is NotImplemented:
+            raise Skip(f"{method} returned NotImplemented")
+        if not isinstance(out, dict):
+            raise AdapterError(f"{method} must return a dict, got {type(out).__name__}")
+        return out
+
+
+class ExecClient(Client):
+    """Runs a command and exchanges one JSON line per case over its stdin/stdout."""
+
+    def __init__(self, command: str, timeout: float = 120.0) -> None:
+        argv = shlex.split(command)
+        if not argv:
+            raise AdapterError("--exec needs a command")
+        self.name = command
+        self.timeout = float(timeout)
+        try:
+            self.proc = subprocess.Popen(
+                argv,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                text=True,
+                encoding="utf-8",
+                bufsize=1,
+            )
+        except OSError as exc:
+            raise AdapterError(f"cannot start {command!r}: {exc}") from exc
+        self._lines: queue.Queue[str | None] = queue.Queue()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+        self._next_id = 1
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self._lines.put(line)
+        self._lines.put(None)
+
+    def call(self, method: str, inputs: dict) -> dict:
+        """Send one request line and wait for its response line."""
+        rid = self._next_id
+        self._next_id += 1
+        request = {"id": rid, "method": method, "inputs": encode(inputs)}
+        try:
+            assert self.proc.stdin is not None
+            self.proc.stdin.write(json.dumps(request, separators=(",", ":")) + "\n")
+            self.proc.stdin.flush()
+        except (BrokenPipeError, OSError) as exc:
+            raise AdapterError(f"{self.name!r} closed its input: {exc}") from exc
+        while True:
+            try:
+                line = self._lines.get(timeout=self.timeout)
+            except queue.Empty as exc:
+                raise AdapterError(f"{self.name!r}: no response in {self.timeout:g} s") from exc
+            if line is None:
+                raise AdapterError(f"{self.name!r} exited (code {self.proc.poll()}) mid-run")
+            if line.strip():
+                break
+        try:
+            response = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise AdapterError(
+                f"{self.name!r} sent a line that is not JSON: {line[:80]!r}"
+            ) from exc
+        if not isinstance(response, dict) or response.get("id") != rid:
+            raise AdapterError(f"{self.name!r}: response id {response.get('id')!r} != {rid}")
+        if "skip" in response:
+            raise Skip(str(response["skip"]))
+        if "error" in response:
+            raise AdapterError(str(response["error"]))
+        outputs = response.get("outputs")
+        if not isinstance(outputs, dict):
+            raise AdapterError(f"{self.name!r}: response {rid} has no 'outputs' object")
+        return decode(outputs)
+
+    def close(self) -> None:
+        """Close stdin and wait for the process (killed after 10 s)."""
+        if self.proc.poll() is None:
+            try:
+                assert self.proc.stdin is not None
+                self.proc.stdin.close()
+            except OSError:
+                pass
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+def load_adapter(spec: str) -> Any:
+    """Import ``MODULE:OBJECT`` and return the adapter (a class is instantiated)."""
+    module_name, sep, attr = spec.partition(":")
+    if not sep or not module_name or not attr:
+        raise AdapterError(f"adapter must be MODULE:OBJECT, got {spec!r}")
+    try:
+        obj: Any = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise AdapterError(f"cannot import {module_name!r}: {exc}") from exc
+    for part in attr.split("."):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError as exc:
+            raise AdapterError(f"{module_name!r} has no attribute {attr!r}") from exc
+    if isinstance(obj, type):
+        obj = obj()
+    return obj
+
+
+def open_client(adapter: str | None = None, exec_cmd: str | None = None) -> Client:
+    """A client for ``--adapter MODULE:OBJECT`` or ``--exec 'CMD'`` (exactly one)."""
+    if (adapter is None) == (exec_cmd is None):
+        raise AdapterError("give exactly one of --adapter MODULE:OBJECT and --exec 'CMD'")
+    if adapter is not None:
+        return PythonClient(load_adapter(adapter), name=adapter)
+    return ExecClient(exec_cmd)  # type: ignore[arg-type]

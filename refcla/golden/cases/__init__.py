@@ -1,0 +1,1 @@
+"""The case generators, one ``build_*`` function per unit (see ``refcla.golden.generate``)."""
