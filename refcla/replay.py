@@ -174,7 +174,7 @@ def replay_update(sums, mins, size, p, max_p, n_filled, indices, td_errors, alph
         if j < 0 or j >= n_filled:
             return 2
         d = td_errors[k]
-        if not (d - d == 0.0):  # NaN or +-inf
+        if not math.isfinite(d):  # NaN or +-inf
             return 3
         m = (abs(d) + eps) ** alpha  # Eq. (6), leaf mass p**alpha of Eq. (7)
         if not (m > 0.0 and m <= m_max):
@@ -264,7 +264,7 @@ class BetaSchedule:
 
     The paper increases β by 6.666e-6 "for every mini-batch sample" (Sec. III-A); the
     unit here is one mini-batch, i.e. one call of ``PrioritizedReplay.sample``, which is
-    one training step. β reaches 1 after 90,009 mini-batches.
+    one training step. With the defaults ``value(n) == 1.0`` from n = 90,010 on.
 
     ``value(n)`` is pure. ``step()`` returns the β for the current mini-batch and then
     advances the count, so the first mini-batch uses ``start``.
