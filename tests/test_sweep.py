@@ -303,3 +303,33 @@ def test_command_line_dry_run_run_and_collect(tmp_path, capsys):
     assert len(_rows(out / "summary.csv")) == 6
     assert sweep.main([*args, "--set", "oops"]) == 2
     assert "KEY=VALUE" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- figure scripts
+
+
+def test_figure_scripts_run_on_synthetic_sweep_results(tmp_path):
+    """Figs. 4-7 read sweep folders; here the committed specs run with synthetic_run."""
+    pytest.importorskip("matplotlib")
+    pytest.importorskip("tomllib")
+    root = Path(__file__).resolve().parents[1] / "validation"
+    results, figures = tmp_path / "results", tmp_path / "figures"
+    for name in ("fig4_swap", "fig5_lifetime", "fig6_ip", "fig7_ip"):
+        spec = sweep.resolve_spec(
+            dict(sweep.load_spec(root / "sweeps" / f"{name}.toml"), run=SYNTHETIC), seeds=2
+        )
+        assert sweep.run_sweep(spec, results / name, jobs=2, progress=False).ok
+    env = dict(os.environ, REFCLA_RESULTS=str(results), REFCLA_FIGURES=str(figures))
+    env["MPLBACKEND"] = "Agg"
+    for script in ("fig4_swap_cause", "fig5_lifetime", "fig6_learning", "fig7_buffer_size"):
+        subprocess.run(
+            [sys.executable, str(root / f"{script}.py")],
+            cwd=root,
+            env=env,
+            check=True,
+            capture_output=True,
+        )
+        assert (figures / f"{script}.png").stat().st_size > 10_000
+        assert (figures / f"{script}.csv").exists()
+    fig4 = _rows(figures / "fig4_swap_cause.csv")
+    assert fig4[-1]["segment"] == "all" and int(fig4[-1]["records"]) > 0

@@ -2,7 +2,8 @@
 
 Every figure script writes ``validation/figures/<name>.png`` and ``<name>.csv`` (the
 numbers behind the plot), and reads training results from sweep folders under
-``validation/results/<sweep name>/`` (layout: ``refcla.sweep``).
+``validation/results/<sweep name>/`` (layout: ``refcla.sweep``). The environment
+variables ``REFCLA_FIGURES`` and ``REFCLA_RESULTS`` move either folder.
 """
 
 from __future__ import annotations
@@ -16,8 +17,10 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-FIGURES = HERE / "figures"
-RESULTS = HERE / "results"
+#: Where the scripts write PNG and CSV (``$REFCLA_FIGURES`` overrides, e.g. in tests).
+FIGURES = Path(os.environ.get("REFCLA_FIGURES", HERE / "figures"))
+#: Where the sweep folders are read from (``$REFCLA_RESULTS`` overrides).
+RESULTS = Path(os.environ.get("REFCLA_RESULTS", HERE / "results"))
 SWEEPS = HERE / "sweeps"
 
 TASK_TITLES = {
@@ -90,8 +93,7 @@ def read_json(path: Path) -> dict:
 
 def results_dir(name: str) -> Path:
     """``validation/results/<name>``, or ``$REFCLA_RESULTS/<name>`` when that is set."""
-    root = Path(os.environ.get("REFCLA_RESULTS", RESULTS))
-    return root / name
+    return RESULTS / name
 
 
 def done_runs(folder: Path) -> list[dict]:
