@@ -142,11 +142,12 @@ def main(argv: list[str] | None = None) -> int:
             cx.plot(a, s, marker="v", color="k", ms=6, label="S_Ptr_s" if s == 0 else None)
     cx.plot([], [], color="tab:red", alpha=0.3, lw=6, label=f"frozen region ({len(fa)} = N/5)")
     cx.set_xlim(-1, N)
+    cx.set_ylim(-0.7, S + 1.6)
     cx.set_yticks(range(S))
     cx.set_xlabel("buffer address")
     cx.set_ylabel("segment s (List_s)")
     cx.legend(loc="upper right", fontsize=9, ncol=3)
-    cx.set_title("(c) the buffer: each address on its segment's row; List_s runs from κ circularly")
+    cx.set_title("(c) the buffer by segment: List_s is row s read circularly from κ; S_Ptr_s = 0")
     title = TASK_TITLES.get(args.task, args.task)
     fig.suptitle(
         f"Fig. 3: segmentation after {args.steps:,} training steps, {title}, N = {N}, "
