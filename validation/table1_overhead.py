@@ -52,7 +52,10 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
 
     def run(scheme: str, cap: int, phi: float) -> dict:
-        steps = max(args.warmup, cap) + args.periods * N
+        # PER+CLA: warm-up and the first fill, then the measured periods. PER counts per
+        # step (it has no period event), so it runs as long without filling M.
+        fill = max(args.warmup, cap) if scheme == "per+cla" else args.warmup
+        steps = fill + args.periods * N
         config = TrainConfig(
             task=args.task,
             scheme=scheme,
