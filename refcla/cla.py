@@ -296,15 +296,16 @@ def segmentation(values, n_fresh, kappa, rank_segment, n_segments):
 
 @njit(cache=True)
 def classification_swap(
-    addresses, td_abs, lb, starts, lengths, list_addr, s_ptr, kappa, frozen, watch, out, occupant
+    addresses, td, lb, starts, lengths, list_addr, s_ptr, kappa, frozen, watch, out, occupant, tally
 ):
     """Alg. 3 over one mini-batch, in order; ``s_ptr`` (``S_Ptr``) is updated in place.
 
     Parameters
     ----------
-    addresses, td_abs:
-        The sampled addresses (as sampled, before any swap) and their updated
-        ``|delta|``, int64 and float64 of length ``K``.
+    addresses, td:
+        The sampled addresses (as sampled, before any swap) and their updated TD
+        errors (signed or absolute: the kernel classifies ``|td|``), int64 and float64
+        of length ``K``.
     lb, starts, lengths, list_addr:
         The segmentation (``segmentation``).
     s_ptr:
@@ -328,12 +329,15 @@ def classification_swap(
         int64 scratch of length ``N``, all ``-1`` on entry; all ``-1`` again on return.
         It maps an address to the sample whose experience is there, so that following
         the experiences costs O(K) rather than O(K^2).
+    tally:
+        int64, length 4, incremented in place by the batch's totals: frozen addresses
+        stepped over, ``OUTCOME_NO_PARTNER``, ``OUTCOME_SAMPLE_FROZEN``, ``OUTCOME_SELF``.
 
     Returns
     -------
-    (n, watch_cause)
-        The number of swaps, and the ``CAUSE_*`` of the first swap that moved the
-        watched experience.
+    (n, watch_cause, watch_address)
+        The number of swaps; the ``CAUSE_*`` of the first swap that moved the watched
+        experience; and the address where the watched experience is after the batch.
     """
     K = addresses.shape[0]
     N = list_addr.shape[0]
@@ -349,11 +353,12 @@ def classification_swap(
             pos[i] = a
         rep[i] = r
     watch_cause = CAUSE_NONE
+    watch_at = watch
     n_swaps = 0
     for i in range(K):
         addr_i = pos[rep[i]]  # where sample i's experience is now
         out[2, i] = addr_i
-        s = classify(td_abs[i], lb)  # Alg. 3 l. 2
+        s = classify(abs(td[i]), lb)  # Alg. 3 l. 2
         out[4, i] = s
         length = lengths[s]
         start = starts[s]
@@ -385,14 +390,18 @@ def classification_swap(
                 p = 0
             s_ptr[s] = p
         out[5, i] = skips
+        tally[0] += skips
         d_i = addr_i - kappa
         d_i += N * (d_i < 0)
         if addr_cla == -1:
             out[3, i] = OUTCOME_NO_PARTNER
+            tally[1] += 1
         elif d_i < frozen:  # Alg. 3 l. 13: the sample itself is frozen
             out[3, i] = OUTCOME_SAMPLE_FROZEN
+            tally[2] += 1
         elif addr_cla == addr_i:
             out[3, i] = OUTCOME_SELF
+            tally[3] += 1
         else:  # Alg. 3 l. 14: Swap(D[addr_cla], D[addr_i])
             out[3, i] = OUTCOME_SWAPPED
             out[0, n_swaps] = addr_i
@@ -406,10 +415,13 @@ def classification_swap(
             pos[r_i] = addr_cla
             if r_c >= 0:
                 pos[r_c] = addr_i
-            if watch_cause == CAUSE_NONE and watch >= 0:  # not moved before: still there
-                if watch == addr_i:
+            if watch_at == addr_i:  # the watched experience moves too
+                watch_at = addr_cla
+                if watch_cause == CAUSE_NONE:
                     watch_cause = CAUSE_SAMPLED
-                elif watch == addr_cla:
+            elif watch_at == addr_cla:
+                watch_at = addr_i
+                if watch_cause == CAUSE_NONE:
                     watch_cause = CAUSE_POINTER
     # Leave the scratch as we found it: only these entries were ever set.
     for i in range(K):
@@ -417,7 +429,7 @@ def classification_swap(
     for k in range(n_swaps):
         occupant[out[0, k]] = -1
         occupant[out[1, k]] = -1
-    return n_swaps, watch_cause
+    return n_swaps, watch_cause, watch_at
 
 
 # --------------------------------------------------------------------------- the buffer
@@ -433,27 +445,14 @@ def _is_real(x: object) -> bool:
     )
 
 
+_INT64 = np.dtype(np.int64)
+_FLOAT64 = np.dtype(np.float64)
+
+
 def _read_only(a: np.ndarray) -> np.ndarray:
     v = a.view()
     v.flags.writeable = False
     return v
-
-
-class _Column:
-    """A growable int64 column (amortised O(1) append), for the Fig. 4 records."""
-
-    def __init__(self) -> None:
-        self.data = np.empty(256, dtype=np.int64)
-        self.n = 0
-
-    def append(self, value: int) -> None:
-        if self.n == self.data.shape[0]:
-            self.data = np.concatenate([self.data, np.empty_like(self.data)])
-        self.data[self.n] = value
-        self.n += 1
-
-    def array(self) -> np.ndarray:
-        return self.data[: self.n].copy()
 
 
 _COUNTERS = (
@@ -558,12 +557,14 @@ class ClassifiedReplay:
         self._last_k = 0
         self._last_swaps = 0
         self._occupant = np.full(N, -1, dtype=np.int64)
-        self._counters = dict.fromkeys(_COUNTERS, 0)
-        # Fig. 4: one record per mini-batch for the address next to the frozen region.
-        self._rec_step = _Column()
-        self._rec_addr = _Column()
-        self._rec_cause = _Column()
-        self._rec_segment = _Column()
+        self._counters = dict.fromkeys(_COUNTERS[:4], 0)
+        self._n_classified = 0
+        self._n_swaps = 0
+        self._tally = np.zeros(4, dtype=np.int64)  # frozen skips, no partner, frozen, self
+        # Fig. 4: one record per mini-batch for the address next to the frozen region,
+        # rows step, address, cause, segment.
+        self._rec = np.zeros((4, 1024), dtype=np.int64)
+        self._n_rec = 0
 
     # ------------------------------------------------------------------ PER interface
     @property
@@ -649,6 +650,7 @@ class ClassifiedReplay:
             self._rank_segment,
             self._out,
             self._occupant,
+            self._tally,
         )
         return int(self._per.nbytes + sum(a.nbytes for a in cla))
 
@@ -752,18 +754,21 @@ class ClassifiedReplay:
         self._per.update_priorities(indices, td_errors)  # validates; raises unchanged
         if not (self._segmented and swap):
             return
-        idx = np.asarray(indices)
-        if idx.dtype != np.int64 or not idx.flags.c_contiguous:
+        idx = indices
+        if type(idx) is not np.ndarray or idx.dtype != _INT64 or not idx.flags.c_contiguous:
             idx = np.ascontiguousarray(idx, dtype=np.int64)
-        td = np.abs(np.asarray(td_errors, dtype=np.float64))
+        td = td_errors
+        if type(td) is not np.ndarray or td.dtype != _FLOAT64 or not td.flags.c_contiguous:
+            td = np.ascontiguousarray(td, dtype=np.float64)
         K = idx.shape[0]
         if self._out.shape[1] < K:
             self._out = np.zeros((8, max(K, 2 * self._out.shape[1])), dtype=np.int64)
-        N = self._per.capacity
-        kappa = self._per.write_pointer
+        per = self._per
+        N = per.capacity
+        kappa = per.write_pointer
         watch = (kappa + self._frozen) % N if self._frozen < N else -1
         out = self._out
-        n_sw, cause = classification_swap(
+        n_sw, cause, where = classification_swap(
             idx,
             td,
             self._lb,
@@ -776,38 +781,26 @@ class ClassifiedReplay:
             watch,
             out,
             self._occupant,
+            self._tally,
         )
         if n_sw:
-            self._per._apply_swaps(out[0, :n_sw], out[1, :n_sw])
+            per._apply_swaps(out[0, :n_sw], out[1, :n_sw])
         self._last_k = K
         self._last_swaps = n_sw
-        c = self._counters
-        c["classifications"] += K
-        c["swaps"] += n_sw
-        if K:
-            outcome = out[3, :K]
-            c["frozen_skips"] += int(out[5, :K].sum())
-            c["no_partner"] += int(np.count_nonzero(outcome == OUTCOME_NO_PARTNER))
-            c["sample_frozen"] += int(np.count_nonzero(outcome == OUTCOME_SAMPLE_FROZEN))
-            c["self_swaps"] += int(np.count_nonzero(outcome == OUTCOME_SELF))
-        if watch >= 0:  # Fig. 4: the experience next to the frozen region
-            self._record_boundary(watch, cause)
-
-    def _record_boundary(self, watch: int, cause: int) -> None:
-        # The experience that was at `watch` before the batch's swaps is now at:
-        where = watch
-        if cause != CAUSE_NONE:
-            out = self._out
-            for k in range(self._last_swaps):
-                if out[0, k] == where:
-                    where = int(out[1, k])
-                elif out[1, k] == where:
-                    where = int(out[0, k])
-        value = max(float(self._per._p[where]) - self._per.epsilon, 0.0)
-        self._rec_step.append(self._per.steps)
-        self._rec_addr.append(watch)
-        self._rec_cause.append(cause)
-        self._rec_segment.append(classify(value, self._lb))
+        self._n_classified += K
+        self._n_swaps += n_sw
+        if watch >= 0:  # Fig. 4: the experience next to the frozen region, now at `where`
+            value = per._p[where] - per.epsilon  # its |delta| after the batch
+            seg = classify(value if value > 0.0 else 0.0, self._lb)
+            n = self._n_rec
+            if n == self._rec.shape[1]:
+                self._rec = np.concatenate([self._rec, np.zeros_like(self._rec)], axis=1)
+            rec = self._rec
+            rec[0, n] = per.steps
+            rec[1, n] = watch
+            rec[2, n] = cause
+            rec[3, n] = seg
+            self._n_rec = n + 1
 
     # ------------------------------------------------------------------ inspection
     @property
@@ -890,7 +883,12 @@ class ClassifiedReplay:
     @property
     def counters(self) -> dict[str, int]:
         """Table I and Alg. 3 counters since construction (a copy)."""
-        return dict(self._counters)
+        c = dict(self._counters)
+        c["classifications"] = self._n_classified
+        c["swaps"] = self._n_swaps
+        for name, v in zip(_COUNTERS[6:], self._tally.tolist(), strict=True):
+            c[name] = v
+        return c
 
     def last_batch(self) -> dict[str, np.ndarray]:
         """Per-sample results of the last classified mini-batch (copies).
@@ -920,9 +918,11 @@ class ClassifiedReplay:
         side; ``CAUSE_POINTER`` = 2: swapped as the S_Ptr side), and ``segment`` (the
         class of its |δ| after the batch, i.e. higher or lower TD error).
         """
+        n = self._n_rec
+        rec = self._rec
         return {
-            "step": self._rec_step.array(),
-            "address": self._rec_addr.array(),
-            "cause": self._rec_cause.array(),
-            "segment": self._rec_segment.array(),
+            "step": rec[0, :n].copy(),
+            "address": rec[1, :n].copy(),
+            "cause": rec[2, :n].copy(),
+            "segment": rec[3, :n].copy(),
         }

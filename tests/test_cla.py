@@ -211,7 +211,8 @@ def kernel_batch(kernel, addresses, td, lb, starts, lengths, list_addr, s_ptr, k
     K = len(addresses)
     out = np.full((8, max(K, 1)), -7, dtype=np.int64)
     occupant = np.full(N, -1, dtype=np.int64)
-    n, cause = kernel(
+    tally = np.zeros(4, dtype=np.int64)
+    n, cause, where = kernel(
         np.array(addresses, dtype=np.int64),
         np.array(td, dtype=np.float64),
         lb,
@@ -224,8 +225,22 @@ def kernel_batch(kernel, addresses, td, lb, starts, lengths, list_addr, s_ptr, k
         watch,
         out,
         occupant,
+        tally,
     )
     assert np.all(occupant == -1)  # the scratch is left as found
+    # The tally adds up the per-sample results.
+    outcome = out[3, :K]
+    assert tally.tolist() == [
+        int(out[5, :K].sum()),
+        int(np.sum(outcome == cla.OUTCOME_NO_PARTNER)),
+        int(np.sum(outcome == cla.OUTCOME_SAMPLE_FROZEN)),
+        int(np.sum(outcome == cla.OUTCOME_SELF)),
+    ]
+    # `where`: the watched experience followed through the swaps.
+    at = watch
+    for a, b in zip(out[0, :n].tolist(), out[1, :n].tolist(), strict=True):
+        at = b if at == a else (a if at == b else at)
+    assert where == at
     return n, cause, out
 
 
@@ -240,6 +255,7 @@ def swap_inputs(draw):
     K = draw(st.integers(0, 40))
     addresses = draw(st.lists(st.integers(0, N - 1), min_size=K, max_size=K))
     td = draw(st.lists(td_values, min_size=K, max_size=K))
+    td = [x * draw(st.sampled_from([1.0, -1.0])) for x in td]  # the kernel takes |td|
     watch = draw(st.integers(-1, N - 1))
     return N, lb, starts, lengths, list_addr, s_ptr, kappa, F, addresses, td, watch
 
@@ -250,7 +266,7 @@ def test_swap_kernel_matches_the_sequential_reference(inputs):
     lists = [list_addr[a : a + m].tolist() for a, m in zip(starts, lengths, strict=True)]
     ref_ptr = s_ptr.tolist()
     pairs, acted, codes, segs, skips, _ = batch_sequential(
-        addresses, td, lb.tolist(), lists, ref_ptr, kappa, F, N
+        addresses, [abs(x) for x in td], lb.tolist(), lists, ref_ptr, kappa, F, N
     )
     ptr = s_ptr.copy()
     n, cause, out = kernel_batch(
