@@ -1,15 +1,15 @@
 """The part the two pendulum tasks share: reset noise as an input, specs, and the Task API.
 
-A task turns physics into an MDP. For the pendulums that means four things, each
-written out in its own module (``inverted_pendulum.py``, ``inverted_double_pendulum.py``):
+A task turns physics into an MDP. For the pendulums that means the following, written
+out in their own modules (``inverted_pendulum.py``, ``inverted_double_pendulum.py``):
 
 * the **initial state**: the model's rest pose ``qpos0`` (all zeros) and zero velocity,
-  plus reset noise,
+  plus reset noise. For positions, with half-width ``h``,
 
-  .. math::  q_0 = q^{rest} + \\ell + (h - \\ell)\\,u, \\qquad u \\sim U[0, 1)^{n_q},
+  .. math::  q_0 = q^{rest} + \\left(-h + 2h\\,u\\right), \\qquad u \\sim U[0, 1)^{n_q},
 
-  and a velocity noise that is uniform (single pendulum) or Gaussian (double
-  pendulum), ``\\dot q_0 = \\sigma z`` with ``z ~ N(0, 1)^{n_v}``;
+  and for velocities the same uniform map (single pendulum) or ``\\dot q_0 = \\sigma z``
+  with ``z ~ N(0, 1)^{n_v}`` (double pendulum);
 * the **observation**, an ``OrderedDict`` of float64 arrays whose concatenation in key
   order is Gym's observation vector;
 * the **reward** and the **termination** predicate.
@@ -25,9 +25,10 @@ implementation can rebuild the initial state without NumPy's PCG64.
 Besides the ``dm_control.rl.control.Task`` methods (``initialize_episode``,
 ``before_step``, ``get_observation``, ``get_reward``, ``get_termination``), which let a
 stock ``control.Environment`` drive the task, each task has a fused
-``transition(data) -> (observation, reward, terminated)`` that computes all three from
-one read of ``mjData``. ``refcla.envs.environment.PendulumEnvironment`` calls that one,
-and a test checks that both routes give the same numbers.
+``transition() -> (observation, reward, terminated)`` that computes all three from one
+read of the ``mjData`` it was bound to (:meth:`PendulumTask.bind`).
+``refcla.envs.environment.PendulumEnvironment`` calls that one, and a test checks that
+both routes give the same numbers.
 """
 
 from __future__ import annotations
@@ -107,6 +108,7 @@ class PendulumTask(control.Task, abc.ABC):
         self._terminal_reward = terminal_reward
         self._observation = observation
         self._bound_data: mujoco.MjData | None = None
+        self._slices: tuple[tuple[str, slice], ...] | None = None
 
     # ------------------------------------------------------------------ options
 
@@ -216,12 +218,14 @@ class PendulumTask(control.Task, abc.ABC):
 
         The entries are views into ``flat`` (which is fresh per step), so no copy is made.
         """
-        result = collections.OrderedDict()
-        start = 0
-        for key, size in self.observation_layout:
-            result[key] = flat[start : start + size]
-            start += size
-        return result
+        slices = self._slices
+        if slices is None:
+            slices, start = [], 0
+            for key, size in self.observation_layout:
+                slices.append((key, slice(start, start + size)))
+                start += size
+            self._slices = slices = tuple(slices)
+        return collections.OrderedDict([(key, flat[where]) for key, where in slices])
 
     # ------------------------------------------------ dm_control Task interface
 

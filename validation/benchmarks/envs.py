@@ -19,7 +19,7 @@ the action bounds (the same action stream for every variant). Each ``step`` call
 timed on its own with ``time.perf_counter_ns`` (resets are not timed; the timer's own
 cost, printed, is included in every figure alike). Variants alternate within each
 repeat so that all see the same machine load; the table gives the median over repeats
-of the mean time per step.
+of the mean time per step, and the ratios are medians of the per-repeat ratios.
 
 A second table splits the Python overhead of the stock ``control.Environment.step``
 and of refcla's lean step into their parts (``timeit`` of each part on a fixed state).
@@ -185,7 +185,28 @@ def bench_steps(names: list[str], repeats: int, steps: int, seed: int = 0) -> li
             for label, run in variants.items():
                 times[label].append(run(actions))
         medians = {label: statistics.median(v) for label, v in times.items()}
-        rows.append({"task": name, "median_us": medians, "repeats_us": times})
+        # Ratios per repeat (variants of one repeat ran back to back), then the median:
+        # robust to load that changes between repeats.
+        ratios = {}
+        for other in ("gymnasium", "mj_step x k"):
+            if other in times:
+                per_repeat = [a / b for a, b in zip(times["refcla"], times[other], strict=True)]
+                ratios[f"refcla/{other}"] = statistics.median(per_repeat)
+        # Python overhead over the physics: time minus the raw mj_step time of the repeat.
+        overhead = {
+            label: statistics.median([a - b for a, b in zip(v, times["mj_step x k"], strict=True)])
+            for label, v in times.items()
+            if label != "mj_step x k"
+        }
+        rows.append(
+            {
+                "task": name,
+                "median_us": medians,
+                "median_ratio": ratios,
+                "median_overhead_us": overhead,
+                "repeats_us": times,
+            }
+        )
     return rows
 
 
@@ -294,9 +315,18 @@ def main() -> None:
         cells = "".join(
             f"{med[label]:17.2f}" if label in med else f"{'-':>17s}" for label in labels
         )
-        gym_ratio = med["refcla"] / med["gymnasium"] if "gymnasium" in med else float("nan")
-        mj_ratio = med["refcla"] / med["mj_step x k"]
+        gym_ratio = row["median_ratio"].get("refcla/gymnasium", float("nan"))
+        mj_ratio = row["median_ratio"]["refcla/mj_step x k"]
         print(f"{row['task']:26s}{cells}{gym_ratio:12.2f}{mj_ratio:11.2f}")
+    print()
+    print("Python overhead over mj_step x k (us, median over repeats of the difference)")
+    print(f"{'task':26s}" + "".join(f"{label:>17s}" for label in labels[1:]))
+    for row in rows:
+        over = row["median_overhead_us"]
+        cells = "".join(
+            f"{over[label]:17.2f}" if label in over else f"{'-':>17s}" for label in labels[1:]
+        )
+        print(f"{row['task']:26s}{cells}")
     print()
     print("Parts of one step (us, timeit min of 5)")
     for name, parts in breakdown.items():
