@@ -102,6 +102,7 @@ def test_classify_is_the_largest_boundary_below(lb, values):
     assert got.tolist() == [ref_classify(v, lb) for v in values]
     assert np.array_equal(py(cla.classify_many)(np.array(values), lb_arr), got)
     assert [cla.classify(v, lb_arr) for v in values] == got.tolist()
+    assert [py(cla.classify)(v, lb_arr) for v in values] == got.tolist()
 
 
 def test_classify_edges():

@@ -12,8 +12,10 @@ f = 1 means no swap and every lifetime N.
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
+import pytest
 from _cla_model import classify, segmentation, swap_one
 from hypothesis import given, note
 from hypothesis import strategies as st
@@ -354,3 +356,77 @@ def test_frozen_everything_means_fifo_lifetimes():
     assert buf.counters["swaps"] == 0 and buf.counters["no_partner"] > 0
     assert np.all(buf.lifetime.lifetimes() == 10)
     assert len(buf.boundary_records()["cause"]) == 0  # no address lies outside F = N
+
+
+def test_pickle_round_trip_continues_identically():
+    """Checkpoints pickle the buffer: the copy continues bit for bit."""
+    a = filled(16, 4, 0.2, seed=7, phi=0.5)
+    rng = np.random.default_rng(5)
+    b = a.sample(8, rng, 0.4)
+    a.update_priorities(b.indices, rng.normal(size=8))
+    c = pickle.loads(pickle.dumps(a))
+    for buf in (a, c):
+        g = np.random.default_rng(11)
+        for i in range(40):
+            buf.add(*transition(100 + i))
+            if buf.segmentation_due:
+                buf.segment(lambda o, a_, r, o2, d, g=g: g.normal(size=o.shape[0]))
+            batch = buf.sample(8, g, 0.4)
+            buf.update_priorities(batch.indices, g.normal(size=8))
+    assert np.array_equal(a.get(np.arange(16)).obs, c.get(np.arange(16)).obs)
+    assert np.array_equal(a.priorities(), c.priorities())
+    assert a.counters == c.counters
+    for key, v in a.boundary_records().items():
+        assert np.array_equal(v, c.boundary_records()[key])
+    assert np.array_equal(a.lifetime.lifetimes(), c.lifetime.lifetimes())
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda b: b.segment(lambda o, a, r, o2, d: np.ones(o.shape[0] + 1)),  # wrong length
+        lambda b: b.segment(lambda o, a, r, o2, d: np.full(o.shape[0], np.nan)),  # not finite
+        lambda b: b.segment(lambda o, a, r, o2, d: np.array(["x"] * o.shape[0])),  # strings
+        lambda b: b.segment("td"),  # not callable
+        lambda b: b.update_priorities(np.array([0, 1]), np.array([1.0])),
+        lambda b: b.update_priorities(np.array([0, 10]), np.array([1.0, 1.0])),
+        lambda b: b.update_priorities(np.array([0]), np.array([np.inf])),
+        lambda b: b.update_priorities(np.array([0]), np.array([1.0]), swap=1),
+    ],
+)
+def test_rejected_calls_leave_the_buffer_unchanged(call):
+    buf = filled(10, 3, 0.2, seed=3)
+    before = pickle.dumps(buf)
+    with pytest.raises((ValueError, TypeError)):
+        call(buf)
+    assert pickle.dumps(buf) == before
+
+
+@pytest.mark.parametrize(
+    "kwargs, exc",
+    [
+        (dict(n_segments=0), ValueError),
+        (dict(n_segments=2.0), TypeError),
+        (dict(C=0.0), ValueError),
+        (dict(C=float("inf")), ValueError),
+        (dict(C="1"), TypeError),
+        (dict(phi=0.0), ValueError),
+        (dict(phi=1.5), ValueError),
+        (dict(frozen_fraction=-0.1), ValueError),
+        (dict(frozen_fraction=float("nan")), ValueError),
+        (dict(frozen_fraction=True), TypeError),
+        (dict(capacity=0), ValueError),
+    ],
+)
+def test_constructor_validates(kwargs, exc):
+    args = dict(capacity=10, obs_dim=2, act_dim=1) | kwargs
+    with pytest.raises(exc):
+        ClassifiedReplay(**args)
+
+
+def test_segment_needs_a_full_buffer():
+    buf = ClassifiedReplay(4, 2, 1)
+    buf.add(*transition(0))
+    with pytest.raises(ValueError, match="full buffer"):
+        buf.segment(lambda o, a, r, o2, d: np.ones(o.shape[0]))
+    assert not buf.segmented
