@@ -72,6 +72,7 @@ from typing import Any
 import numpy as np
 
 from refcla.nn import (
+    _BIG,
     MLP,
     Adam,
     Adamax,
@@ -329,6 +330,7 @@ class DDPG:
             **common,
         )
         self._dtype = dt
+        self._big = _BIG[dt]
         self._obs_dim = obs_dim
         self._act_dim = act_dim
         self._hidden = hidden
@@ -430,7 +432,7 @@ class DDPG:
         if a.shape != shape:
             raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
         a = np.ascontiguousarray(a, dtype=self._dtype)
-        if not nn_all_finite(a.reshape(-1)):
+        if not nn_all_finite(a.reshape(-1), self._big):
             raise ValueError(f"{name} must be finite")
         return a
 
@@ -603,17 +605,17 @@ class DDPG:
         shared = self._critic_for_actor == "pre_update" or not commit
         # Eq. (3) and Alg. 1 l. 15: TD errors with the pre-update networks.
         td = self._td_into(buf, obs, act, rew, next_obs, not_done, keep_base=shared)
-        if not nn_all_finite(td):
+        if not nn_all_finite(td, self._big):
             self._fail("TD errors")
         # Alg. 1 l. 19, Eq. (4): critic gradient.
         g_critic = self._critic_gradient(buf, td, w)
-        if not nn_all_finite(g_critic):
+        if not nn_all_finite(g_critic, self._big):
             self._fail("critic gradient")
         copt, aopt, tau = self._critic_opt, self._actor_opt, self._tau
         if shared:
             # Alg. 1 l. 20, Eq. (5) at the pre-update critic; then both steps.
             g_actor = self._actor_gradient(buf, obs, shared=True)
-            if not (np.isfinite(self.last_actor_loss) and nn_all_finite(g_actor)):
+            if not (np.isfinite(self.last_actor_loss) and nn_all_finite(g_actor, self._big)):
                 self._fail("actor gradient")
             if not commit:
                 return td
@@ -623,7 +625,7 @@ class DDPG:
             # Alg. 1 l. 19 (and l. 22) first; the actor step sees the updated critic.
             copt._step(self._critic.params, g_critic, self._critic_target.params, tau)
             g_actor = self._actor_gradient(buf, obs, shared=False)
-            if not (np.isfinite(self.last_actor_loss) and nn_all_finite(g_actor)):
+            if not (np.isfinite(self.last_actor_loss) and nn_all_finite(g_actor, self._big)):
                 self.updates += 1
                 self._fail("actor gradient", partial=True)
         # Alg. 1 l. 20 applied, with l. 23 (theta^mu, fixing the paper's typo) fused.
@@ -689,7 +691,7 @@ class DDPG:
             if a.shape != (net.n_params,):
                 raise ValueError(f"{name} must have shape ({net.n_params},), got {a.shape}")
             a = np.asarray(a, dtype=self._dtype)
-            if not nn_all_finite(a):
+            if not nn_all_finite(a, self._big):
                 raise ValueError(f"{name} parameters must be finite")
             checked[name] = a
         for name, a in checked.items():
@@ -699,11 +701,11 @@ class DDPG:
         """Raise :class:`NonFiniteError` naming the first network or optimiser state that
         holds a NaN or infinity."""
         for name in self._NETS:
-            if not nn_all_finite(self._net(name).params):
+            if not nn_all_finite(self._net(name).params, self._big):
                 raise NonFiniteError(f"{name} parameters", f"non-finite {name} parameters")
         for name, opt in (("actor", self._actor_opt), ("critic", self._critic_opt)):
             for arr in (opt._s1, opt._s2):
-                if not nn_all_finite(arr):
+                if not nn_all_finite(arr, self._big):
                     what = f"{name} optimiser state"
                     raise NonFiniteError(what, f"non-finite {what}")
 

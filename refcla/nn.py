@@ -96,6 +96,7 @@ ACTIVATIONS = ("relu", "tanh", "identity")
 _RELU, _TANH, _IDENTITY = 0, 1, 2
 _CODES = {"relu": _RELU, "tanh": _TANH, "identity": _IDENTITY}
 _DTYPES = (np.dtype(np.float64), np.dtype(np.float32))
+_BIG = {dt: dt.type(np.finfo(dt).max) for dt in _DTYPES}  # largest finite value per dtype
 
 
 # --------------------------------------------------------------------------------------------
@@ -270,13 +271,13 @@ def nn_soft_update(target, source, tau, one_minus_tau):  # pragma: no cover
 
 
 @njit(cache=True, error_model="numpy")
-def nn_all_finite(x):  # pragma: no cover
-    """True if every element of the flat array ``x`` is finite (``v - v`` is NaN otherwise)."""
-    bad = False
+def nn_all_finite(x, big):  # pragma: no cover
+    """True if every element of the flat array ``x`` is finite: ``|x[i]| <= big`` with ``big``
+    the largest finite value of the dtype (false for NaN and for infinities)."""
+    ok = True
     for i in range(x.size):
-        v = x[i]
-        bad = bad | (v - v != 0)
-    return not bad
+        ok = ok & (abs(x[i]) <= big)
+    return ok
 
 
 # --------------------------------------------------------------------------------------------
@@ -335,7 +336,7 @@ def all_finite(x: np.ndarray) -> bool:
     """Return True if every element of the float array ``x`` is finite (one fused pass)."""
     if not isinstance(x, np.ndarray) or x.dtype not in _DTYPES:
         raise TypeError("x must be a float64 or float32 numpy array")
-    return bool(nn_all_finite(np.ascontiguousarray(x).reshape(-1)))
+    return bool(nn_all_finite(np.ascontiguousarray(x).reshape(-1), _BIG[x.dtype]))
 
 
 def soft_update(target: np.ndarray, source: np.ndarray, tau: float) -> None:
@@ -942,14 +943,19 @@ class _Optimizer:
     ) -> None:
         size = _positive_int(size, "size")
         dt = _as_dtype(dtype)
-        for name, value, lo, hi in (
-            ("lr", lr, 0.0, np.inf),
-            ("beta1", beta1, 0.0, 1.0),
-            ("beta2", beta2, 0.0, 1.0),
-            ("eps", eps, 0.0, np.inf),
+        for name, value, lo_closed in (
+            ("lr", lr, False),
+            ("beta1", beta1, True),
+            ("beta2", beta2, True),
+            ("eps", eps, False),
         ):
-            if not isinstance(value, int | float | np.floating) or not (lo < value < hi):
-                raise ValueError(f"{name} must be a float in ({lo}, {hi}), got {value!r}")
+            hi = 1.0 if name.startswith("beta") else np.inf
+            ok = isinstance(value, int | float | np.floating) and (
+                (0.0 <= value if lo_closed else 0.0 < value) and value < hi
+            )
+            if not ok:
+                interval = f"{'[' if lo_closed else '('}0, {hi})"
+                raise ValueError(f"{name} must be a float in {interval}, got {value!r}")
         if not isinstance(weight_decay, int | float | np.floating) or not (
             0.0 <= weight_decay < np.inf
         ):
