@@ -190,9 +190,17 @@ def classify(value, lb):
     ``lb[S-1]`` goes to ``S - 1``. An empty segment shares its ``LB`` with the next one
     and is never chosen.
     """
-    # Branch-free bisection: keep lb[base] <= value (or base = 0) while halving n.
+    S = lb.shape[0]
+    if S <= 32:
+        # Scan down from the top: PER samples mostly large TD errors, and for C >= 1
+        # Eq. (9) gives the top segments most of the ranks, so the scan is short.
+        s = S - 1
+        while s > 0 and lb[s] > value:
+            s -= 1
+        return s
+    # Many segments: branch-free bisection, keeping lb[base] <= value (or base = 0).
     base = 0
-    n = lb.shape[0]
+    n = S
     while n > 1:
         half = n // 2
         base += half * (lb[base + half] <= value)
