@@ -452,8 +452,9 @@ class DDPG:
             raise ValueError(f"done must have shape ({n},), got {d.shape}")
         if d.dtype.kind not in "biuf" or not np.all((d == 0) | (d == 1)):
             raise ValueError("done must hold booleans or 0/1 values")
-        not_done = np.subtract(1, d, dtype=self._dtype)
-        return obs, act, rew, next_obs, not_done
+        discount = np.subtract(1, d, dtype=self._dtype)  # gamma * (1 - d), Eq. (3)
+        np.multiply(discount, self._gamma, out=discount)
+        return obs, act, rew, next_obs, discount
 
     # -- acting ----------------------------------------------------------------------------
 
@@ -483,7 +484,7 @@ class DDPG:
         act: np.ndarray,
         rew: np.ndarray,
         next_obs: np.ndarray,
-        not_done: np.ndarray,
+        discount: np.ndarray,
         keep_base: bool = False,
     ) -> np.ndarray:
         """Eq. (3): ``td = y - Q(s, a)`` into ``buf.td[:n]``; the critic tape keeps Q's pass."""
@@ -494,8 +495,7 @@ class DDPG:
         )
         q2 = self._critic_target._forward(next_obs, a2, buf.target_critic)
         y = buf.y[:n]
-        np.multiply(not_done, self._gamma, out=y)
-        np.multiply(y, q2[:, 0], out=y)
+        np.multiply(discount, q2[:, 0], out=y)
         np.add(rew, y, out=y)
         q = self._critic._forward(obs, act, buf.critic, keep_base)
         td = buf.td[:n]
@@ -506,7 +506,7 @@ class DDPG:
         """Signed TD errors :math:`\\delta = y - Q(s, a)` (Eq. (3)) of ``n`` transitions with the
         current networks, without updating anything. Processes ``td_chunk`` rows at a time
         with preallocated buffers; returns a new ``(n,)`` array of the agent's dtype."""
-        obs, act, rew, next_obs, not_done = self._transitions(obs, act, rew, next_obs, done)
+        obs, act, rew, next_obs, discount = self._transitions(obs, act, rew, next_obs, done)
         n = obs.shape[0]
         cap = min(n, self._td_chunk)
         if self._td_buf is None or self._td_buf.capacity < cap:
@@ -517,7 +517,7 @@ class DDPG:
         for start in range(0, n, step):
             stop = min(start + step, n)
             s = slice(start, stop)
-            out[s] = self._td_into(buf, obs[s], act[s], rew[s], next_obs[s], not_done[s])
+            out[s] = self._td_into(buf, obs[s], act[s], rew[s], next_obs[s], discount[s])
         return out
 
     # -- update ----------------------------------------------------------------------------
@@ -535,7 +535,7 @@ class DDPG:
         for field in ("obs", "act", "rew", "next_obs", "done"):
             if not hasattr(batch, field):
                 raise TypeError(f"batch must have attribute {field!r}")
-        obs, act, rew, next_obs, not_done = self._transitions(
+        obs, act, rew, next_obs, discount = self._transitions(
             batch.obs, batch.act, batch.rew, batch.next_obs, batch.done
         )
         k = obs.shape[0]
@@ -548,7 +548,7 @@ class DDPG:
         if buf.k != k:
             buf.grad_q_mu[:k] = -1.0 / k
             buf.k = k
-        td = self._step(buf, obs, act, rew, next_obs, not_done, w, commit=True)
+        td = self._step(buf, obs, act, rew, next_obs, discount, w, commit=True)
         return td.copy()
 
     def _fail(self, what: str, partial: bool = False) -> None:
@@ -598,13 +598,13 @@ class DDPG:
         act: np.ndarray,
         rew: np.ndarray,
         next_obs: np.ndarray,
-        not_done: np.ndarray,
+        discount: np.ndarray,
         w: np.ndarray,
         commit: bool,
     ) -> np.ndarray:
         shared = self._critic_for_actor == "pre_update" or not commit
         # Eq. (3) and Alg. 1 l. 15: TD errors with the pre-update networks.
-        td = self._td_into(buf, obs, act, rew, next_obs, not_done, keep_base=shared)
+        td = self._td_into(buf, obs, act, rew, next_obs, discount, keep_base=shared)
         if not nn_all_finite(td, self._big):
             self._fail("TD errors")
         # Alg. 1 l. 19, Eq. (4): critic gradient.
@@ -638,7 +638,7 @@ class DDPG:
         (Eq. (4) with IS weights), ``critic_grad``, ``actor_loss`` and ``actor_grad``
         (Eq. (5)), both gradients at the current (pre-update) parameters. For tests and
         golden cases; nothing in the agent changes."""
-        obs, act, rew, next_obs, not_done = self._transitions(
+        obs, act, rew, next_obs, discount = self._transitions(
             batch.obs, batch.act, batch.rew, batch.next_obs, batch.done
         )
         k = obs.shape[0]
@@ -649,7 +649,7 @@ class DDPG:
         buf.grad_q_mu[:k] = -1.0 / k
         losses = (self.last_critic_loss, self.last_actor_loss)
         try:
-            td = self._step(buf, obs, act, rew, next_obs, not_done, w, commit=False)
+            td = self._step(buf, obs, act, rew, next_obs, discount, w, commit=False)
             out = {
                 "td_errors": td.copy(),
                 "critic_loss": self.last_critic_loss,

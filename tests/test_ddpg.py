@@ -653,3 +653,48 @@ def test_networks_are_mlps():
         isinstance(n, MLP)
         for n in (agent.actor, agent.critic, agent.actor_target, agent.critic_target)
     )
+
+
+# -- no wasted work -----------------------------------------------------------------------------
+
+
+def needed_products(k, obs, act, h1, h2, mode):
+    """(m, k, n) of the BLAS products one update needs, action at the critic's layer 1.
+    Width-1 products of the critic's output layer and of the actor's (when act == 1) are
+    done inside fused kernels and do not appear."""
+    actor_fwd = [(k, obs, h1), (k, h1, h2), (k, h2, act)]
+    critic_fwd = [(k, obs, h1), (k, h1, h2), (k, h2, 1)]
+    p = actor_fwd + critic_fwd + critic_fwd  # Eq. (3): mu'(s'), Q'(s', .), Q(s, a)
+    p += [(h2, k, 1), (h1, k, h2), (act, k, h2), (k, h2, h1), (obs, k, h1)]  # Eq. (4)
+    p += actor_fwd + (critic_fwd if mode == "updated" else [(k, h2, 1)])  # Eq. (5) forward
+    p += [(k, h2, act)]  # dQ/da: no critic weight gradient, nothing below the action layer
+    p += [(h2, k, act)] + ([] if act == 1 else [(k, act, h2)])
+    p += [(h1, k, h2), (k, h2, h1), (obs, k, h1)]  # actor gradients, not down to s
+    return sorted(p)
+
+
+@pytest.mark.parametrize("mode", ["updated", "pre_update"])
+@pytest.mark.parametrize("act_dim", [1, 2])
+def test_update_does_exactly_the_needed_products(monkeypatch, mode, act_dim):
+    rng = np.random.default_rng(0)
+    agent = DDPG(3, act_dim, 1.0, rng, hidden=(7, 5), critic_for_actor=mode)
+    b = make_batch(rng, 6, 3, act_dim, 1.0)
+    seen = []
+    real = np.matmul
+
+    class Proxy:
+        def __getattr__(self, name):
+            if name != "matmul":
+                return getattr(np, name)
+
+            def matmul(a, b, out=None):
+                seen.append((a.shape[0], a.shape[1], b.shape[1]))
+                return real(a, b, out=out)
+
+            return matmul
+
+    monkeypatch.setattr(nn_mod, "np", Proxy())
+    monkeypatch.setattr(ddpg_mod, "np", Proxy())
+    agent.update(b, np.ones(6))
+    monkeypatch.undo()
+    assert sorted(seen) == needed_products(6, 3, act_dim, 7, 5, mode)
