@@ -450,7 +450,7 @@ class DDPG:
         d = np.asarray(done)
         if d.shape != (n,):
             raise ValueError(f"done must have shape ({n},), got {d.shape}")
-        if d.dtype.kind not in "biuf" or not np.all((d == 0) | (d == 1)):
+        if d.dtype.kind not in "biuf" or not ((d == 0) | (d == 1)).all():
             raise ValueError("done must hold booleans or 0/1 values")
         discount = np.subtract(1, d, dtype=self._dtype)  # gamma * (1 - d), Eq. (3)
         np.multiply(discount, self._gamma, out=discount)
@@ -540,7 +540,7 @@ class DDPG:
         )
         k = obs.shape[0]
         w = self._array(weights, "weights", (k,))
-        if np.any(w < 0):
+        if (w < 0).any():
             raise ValueError("weights must be >= 0")
         buf = self._update_buf
         if buf is None or buf.capacity < k:
@@ -584,7 +584,7 @@ class DDPG:
             q = self._critic._forward_side(mu, buf.critic, buf.critic_mu)
         else:
             q = self._critic._forward(obs, mu, buf.critic_mu)
-        self.last_actor_loss = -float(np.sum(q)) / k
+        self.last_actor_loss = -float(np.add.reduce(q[:, 0])) / k
         self._critic._backward(buf.critic_mu, buf.grad_q_mu[:k], False, False, True)
         g_mu = buf.grad_mu[:k]
         np.multiply(buf.critic_mu.gside[:k], self._bound, out=g_mu)  # d mu / d tanh = bound
@@ -643,7 +643,7 @@ class DDPG:
         )
         k = obs.shape[0]
         w = self._array(weights, "weights", (k,))
-        if np.any(w < 0):
+        if (w < 0).any():
             raise ValueError("weights must be >= 0")
         buf = _Buffers(self, k, with_actor_step=True)
         buf.grad_q_mu[:k] = -1.0 / k

@@ -889,7 +889,7 @@ class MLP:
                         np.subtract(1, t, out=t)
                         np.multiply(g, t, out=g)
                     if params:
-                        np.sum(g, axis=0, out=tape.gb[l])
+                        np.add.reduce(g, axis=0, out=tape.gb[l])
             masked = False
             if params:
                 h_in = tape.h[l - 1][:n] if l > 0 else tape.x

@@ -558,6 +558,15 @@ def test_update_validation_changes_nothing():
 # -- dtypes -----------------------------------------------------------------------------------
 
 
+class SpiedUfunc:
+    def __init__(self, call, reduce):
+        self._call = call
+        self.reduce = reduce
+
+    def __call__(self, *args, **kwargs):
+        return self._call(*args, **kwargs)
+
+
 class DtypeSpy:
     """Stands in for ``numpy`` inside refcla.nn and refcla.ddpg: every float array or float
     scalar passed to or returned by a numpy function must have ``dtype``."""
@@ -572,11 +581,7 @@ class DtypeSpy:
             if isinstance(v, np.ndarray | np.floating) and v.dtype.kind == "f":
                 assert v.dtype == self._dtype, f"{name}: {v.dtype}"
 
-    def __getattr__(self, name):
-        f = getattr(self._module, name)
-        if not callable(f) or isinstance(f, type):
-            return f
-
+    def wrap(self, name, f):
         def spied(*args, **kwargs):
             out = f(*args, **kwargs)
             self.check(name, (*args, *kwargs.values(), out))
@@ -584,6 +589,14 @@ class DtypeSpy:
             return out
 
         return spied
+
+    def __getattr__(self, name):
+        f = getattr(self._module, name)
+        if isinstance(f, np.ufunc):  # keep ufunc methods (reduce) spied too
+            return SpiedUfunc(self.wrap(name, f), self.wrap(f"{name}.reduce", f.reduce))
+        if not callable(f) or isinstance(f, type):
+            return f
+        return self.wrap(name, f)
 
 
 def spy_kernel(kernel, dtype, counter):
