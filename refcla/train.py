@@ -241,7 +241,7 @@ class Trainer:
         from refcla.ddpg import DDPG
         from refcla.noise import OrnsteinUhlenbeck
         from refcla.replay import BetaSchedule
-        from refcla.schemes import make_replay
+        from refcla.schemes import make_replay, scheme_options
 
         config.validate()
         self.config = c = config
@@ -276,6 +276,8 @@ class Trainer:
             options.update(n_segments=c.n_segments, phi=c.phi, frozen_fraction=c.frozen_fraction)
             if c.tanh_c is not None:
                 options["C"] = c.tanh_c
+        accepted = scheme_options(c.scheme)
+        options = {k: v for k, v in options.items() if k in accepted}
         self.replay = make_replay(
             c.scheme, c.resolved_capacity(), self.spec.obs_dim, self.spec.act_dim, **options
         )
@@ -498,8 +500,8 @@ class Trainer:
             "noise": self.noise,
             "beta": self.beta,
             "rngs": [g.bit_generator.state for g in self._rngs()],
-            "env_random": self.env.task.random.get_state(),
-            "eval_env_random": self.eval_env.task.random.get_state(),
+            "env_random": _env_random_state(self.env),
+            "eval_env_random": _env_random_state(self.eval_env),
         }
 
     def _rngs(self) -> list[np.random.Generator]:
@@ -529,8 +531,8 @@ class Trainer:
         trainer.beta = state["beta"]
         for g, s in zip(trainer._rngs(), state["rngs"], strict=True):
             g.bit_generator.state = s
-        trainer.env.task.random.set_state(state["env_random"])
-        trainer.eval_env.task.random.set_state(state["eval_env_random"])
+        _set_env_random_state(trainer.env, state["env_random"])
+        _set_env_random_state(trainer.eval_env, state["eval_env_random"])
         return trainer
 
 
@@ -538,6 +540,22 @@ def _update_without_swaps(replay: object, indices: np.ndarray, td: np.ndarray) -
     """Priority update with CLA switched off (after ``explore_until``, paper Fig. 5)."""
     inner = getattr(replay, "per", None)
     (inner if inner is not None else replay).update_priorities(indices, td)
+
+
+def _env_random_state(env: object) -> object:
+    """The state of the random stream an environment's resets draw from."""
+    task = env.task
+    if isinstance(getattr(task, "rng", None), np.random.Generator):
+        return task.rng.bit_generator.state
+    return task.random.get_state()  # dm_control suite tasks: a RandomState
+
+
+def _set_env_random_state(env: object, state: object) -> None:
+    task = env.task
+    if isinstance(getattr(task, "rng", None), np.random.Generator):
+        task.rng.bit_generator.state = state
+    else:
+        task.random.set_state(state)
 
 
 def _int_seed(ss: np.random.SeedSequence) -> int:

@@ -1,0 +1,178 @@
+"""Algorithm 1's loop: determinism, checkpoint/resume, divergence guard, outputs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from refcla.train import (
+    CheckpointError,
+    DivergenceError,
+    TrainConfig,
+    Trainer,
+    load_checkpoint,
+    save_checkpoint,
+)
+
+
+def small_config(**kw) -> TrainConfig:
+    base = dict(
+        task="inverted_pendulum",
+        scheme="per+cla",
+        capacity=200,
+        steps=1200,
+        warmup=150,
+        batch_size=16,
+        hidden=(16, 16),
+        eval_every=600,
+        eval_episodes=1,
+        checkpoint_every=250,
+        seed=3,
+    )
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def test_outputs_written(tmp_path):
+    summary = Trainer(small_config()).run(tmp_path)
+    for name in (
+        "config.json",
+        "episodes.csv",
+        "eval.csv",
+        "lifetimes.npz",
+        "summary.json",
+        "checkpoint.pkl",
+    ):
+        assert (tmp_path / name).exists(), name
+    assert summary["steps"] == 1200
+    assert json.loads((tmp_path / "summary.json").read_text())["steps"] == 1200
+    lines = (tmp_path / "episodes.csv").read_text().splitlines()
+    assert lines[0] == "episode,step,return,length"
+    lengths = [int(row.split(",")[3]) for row in lines[1:]]
+    assert sum(lengths) == 1200
+    life = np.load(tmp_path / "lifetimes.npz")
+    assert np.all(life["lifetime"] >= 1)
+    # FIFO writes: 1200 writes into 200 slots overwrite 1000 experiences.
+    assert len(life["lifetime"]) == 1000
+
+
+@pytest.mark.parametrize("scheme", ["uniform", "per", "per+cla", "per+smallest"])
+def test_same_seed_same_episodes(tmp_path, scheme):
+    a = tmp_path / "a"
+    b = tmp_path / "b"
+    Trainer(small_config(scheme=scheme, steps=700)).run(a)
+    Trainer(small_config(scheme=scheme, steps=700)).run(b)
+    assert (a / "episodes.csv").read_bytes() == (b / "episodes.csv").read_bytes()
+    assert (a / "eval.csv").read_bytes() == (b / "eval.csv").read_bytes()
+
+
+def test_different_seed_differs(tmp_path):
+    Trainer(small_config(steps=600, seed=1)).run(tmp_path / "a")
+    Trainer(small_config(steps=600, seed=2)).run(tmp_path / "b")
+    assert (tmp_path / "a" / "episodes.csv").read_bytes() != (
+        tmp_path / "b" / "episodes.csv"
+    ).read_bytes()
+
+
+class _Killed(Exception):
+    pass
+
+
+@pytest.mark.parametrize("kill_at", [431, 977])
+def test_resume_is_bit_identical(tmp_path, kill_at):
+    cfg = small_config()
+    ref = Trainer(cfg)
+    ref.run(tmp_path / "ref")
+
+    victim = Trainer(small_config())
+    original_step = victim.env.step
+
+    def step(action):
+        if victim.t >= kill_at:
+            raise _Killed
+        return original_step(action)
+
+    victim.env.step = step
+    with pytest.raises(_Killed):
+        victim.run(tmp_path / "run")
+    resumed = Trainer.resume(tmp_path / "run" / "checkpoint.pkl")
+    assert resumed.t < kill_at
+    resumed.run(tmp_path / "run")
+
+    for name in ("episodes.csv", "eval.csv"):
+        assert (tmp_path / "ref" / name).read_bytes() == (tmp_path / "run" / name).read_bytes()
+    sa, sb = ref.agent.state_dict(), resumed.agent.state_dict()
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        np.testing.assert_array_equal(np.asarray(sa[k]), np.asarray(sb[k]), err_msg=k)
+    ra, rb = ref.replay.get(np.arange(200)), resumed.replay.get(np.arange(200))
+    for field in ("obs", "act", "rew", "next_obs", "done"):
+        np.testing.assert_array_equal(getattr(ra, field), getattr(rb, field))
+    np.testing.assert_array_equal(ref.replay.priorities(), resumed.replay.priorities())
+
+
+def test_checkpoint_rejects_truncated_and_foreign(tmp_path):
+    path = tmp_path / "ck.pkl"
+    save_checkpoint(path, {"x": 1})
+    assert load_checkpoint(path) == {"x": 1}
+    data = path.read_bytes()
+    (tmp_path / "trunc.pkl").write_bytes(data[:-10])
+    with pytest.raises(CheckpointError, match="truncated|corrupted"):
+        load_checkpoint(tmp_path / "trunc.pkl")
+    (tmp_path / "foreign.pkl").write_bytes(b"PK\x03\x04 not ours")
+    with pytest.raises(CheckpointError, match="not a refcla checkpoint"):
+        load_checkpoint(tmp_path / "foreign.pkl")
+    flipped = bytearray(data)
+    flipped[len(flipped) // 2] ^= 0xFF
+    (tmp_path / "flip.pkl").write_bytes(bytes(flipped))
+    with pytest.raises(CheckpointError, match="corrupted|truncated"):
+        load_checkpoint(tmp_path / "flip.pkl")
+    with pytest.raises(CheckpointError, match="training checkpoint"):
+        Trainer.resume(path)
+
+
+def test_divergence_stops_with_step_and_keeps_checkpoint(tmp_path):
+    trainer = Trainer(small_config(checkpoint_every=200))
+    original = trainer.agent.update
+
+    def update(batch, weights):
+        td = original(batch, weights)
+        if trainer.t >= 700:
+            td = td.copy()
+            td[0] = np.nan
+        return td
+
+    trainer.agent.update = update
+    with pytest.raises(DivergenceError, match="step 700"):
+        trainer.run(tmp_path)
+    assert (tmp_path / "diverged.txt").exists()
+    kept = load_checkpoint(tmp_path / "checkpoint.pkl")
+    assert kept["t"] < 700
+    for v in kept["agent"].values():
+        if isinstance(v, np.ndarray) and v.dtype.kind == "f":
+            assert np.all(np.isfinite(v))
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="task"):
+        TrainConfig(task="nope").validate()
+    with pytest.raises(ValueError, match="scheme"):
+        TrainConfig(scheme="fifo").validate()
+    with pytest.raises(ValueError, match="phi"):
+        TrainConfig(phi=0.0).validate()
+    with pytest.raises(ValueError, match="unknown"):
+        TrainConfig.from_dict({"stepz": 3})
+    c = small_config()
+    assert TrainConfig.from_dict(c.to_dict()) == c
+
+
+def test_explore_until_stops_swaps(tmp_path):
+    trainer = Trainer(small_config(steps=1500, explore_until=700))
+    trainer.run(tmp_path)
+    life = np.load(tmp_path / "lifetimes.npz")
+    born_late = life["birth"] >= 700 + 200
+    # Experiences written after exploration and CLA stopped live exactly N steps.
+    assert born_late.any()
+    np.testing.assert_array_equal(life["lifetime"][born_late], 200)
