@@ -83,6 +83,7 @@ _BAD_TD = 3
 _BAD_MASS = 4
 _INT64 = np.dtype(np.int64)
 _FLOAT64 = np.dtype(np.float64)
+_GENERATOR = np.random.Generator
 
 
 @njit(cache=True)
@@ -158,7 +159,7 @@ def replay_sample(
 
 
 @njit(cache=True)
-def replay_update(sums, mins, size, p, max_p, n_filled, indices, td_errors, alpha, eps, m_max):
+def replay_update(sums, mins, size, p, max_p, alpha, eps, m_max, n_filled, indices, td_errors):
     """Set p = |δ| + ε and the leaves to p**α for a batch of addresses (Alg. 1 l. 16, Eq. (6)).
 
     Validates everything first and changes nothing on error. Returns 0, 2 (an index
@@ -401,6 +402,19 @@ class PrioritizedReplay:
         self._size = 0
         self._steps = 0
         self.lifetime: LifetimeTracker | None = LifetimeTracker(n) if track_lifetimes else None
+        # Fixed leading arguments of the kernels (the same array objects as above).
+        self._sample_args = (self._sums, self._mins, self._tsize)
+        self._store = (self._obs, self._act, self._rew, self._next_obs, self._done)
+        self._update_args = (
+            self._sums,
+            self._mins,
+            self._tsize,
+            self._p,
+            self._max_p,
+            self.alpha,
+            self.epsilon,
+            self._m_max,
+        )
 
     # ------------------------------------------------------------------ properties
     @property
@@ -506,11 +520,24 @@ class PrioritizedReplay:
 
     # ------------------------------------------------------------------ sampling
     def _check_beta(self, beta: object) -> float:
-        if type(beta) is not float and not _is_real(beta):
+        if not _is_real(beta):
             raise TypeError(f"beta must be a real number in [0, 1], got {type(beta).__name__}")
         if not 0.0 <= beta <= 1.0:
             raise ValueError(f"beta must lie in [0, 1], got {beta}")
         return float(beta)
+
+    def _check_sample(self, batch_size: object, rng: object, beta: object) -> tuple[int, float]:
+        """Full validation of ``sample``'s arguments (the slow path); raises on error."""
+        if not _is_int(batch_size):
+            raise TypeError(f"batch_size must be an int >= 1, got {type(batch_size).__name__}")
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        beta = self._check_beta(beta)
+        if self._size == 0:
+            raise ValueError("cannot sample from an empty buffer (size == 0); add first")
+        return int(batch_size), beta
 
     def _draw(self, uniforms: np.ndarray, beta: float) -> Batch:
         # Fresh output arrays on every call: a Batch never aliases another one.
@@ -526,17 +553,11 @@ class PrioritizedReplay:
         nxt = empty((K, self.obs_dim), dt)
         done = empty(K, np.bool_)
         code = replay_sample(
-            self._sums,
-            self._mins,
-            self._tsize,
+            *self._sample_args,
             uniforms,
             beta,
             self._global,
-            self._obs,
-            self._act,
-            self._rew,
-            self._next_obs,
-            self._done,
+            *self._store,
             idx,
             w,
             prob,
@@ -557,16 +578,17 @@ class PrioritizedReplay:
         the call is ``sample_from_uniforms`` with those draws. The same transition can
         appear more than once. Invalid arguments raise before any draw is taken.
         """
-        if type(batch_size) is not int and not _is_int(batch_size):
-            raise TypeError(f"batch_size must be an int >= 1, got {type(batch_size).__name__}")
-        if batch_size < 1:
-            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-        if not isinstance(rng, np.random.Generator):
-            raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        beta = self._check_beta(beta)
-        if self._size == 0:
-            raise ValueError("cannot sample from an empty buffer (size == 0); add first")
-        return self._draw(rng.random(int(batch_size)), beta)
+        # Fast path for the common exact types; anything else takes the full check.
+        if (
+            type(batch_size) is not int
+            or batch_size < 1
+            or type(rng) is not _GENERATOR
+            or type(beta) is not float
+            or not 0.0 <= beta <= 1.0
+            or self._size == 0
+        ):
+            batch_size, beta = self._check_sample(batch_size, rng, beta)
+        return self._draw(rng.random(batch_size), beta)
 
     def sample_from_uniforms(self, uniforms: object, beta: float) -> Batch:
         """Stratified sample with the draws given: query k is (k + u_k) * total / K.
@@ -584,6 +606,23 @@ class PrioritizedReplay:
         return self._draw(np.ascontiguousarray(u, dtype=np.float64), beta)
 
     # ------------------------------------------------------------------ priorities
+    def _coerce_update(self, indices: object, td_errors: object) -> tuple[np.ndarray, np.ndarray]:
+        """Full type/shape validation of ``update_priorities``' arguments (the slow path)."""
+        idx = np.asarray(indices)
+        td = np.asarray(td_errors)
+        if idx.dtype.kind not in "iu":
+            raise TypeError(f"indices must be integers, got dtype {idx.dtype}")
+        if td.dtype.kind not in "iuf":
+            raise TypeError(f"td_errors must be real numbers, got dtype {td.dtype}")
+        if idx.ndim != 1 or td.shape != idx.shape:
+            raise ValueError(
+                "indices and td_errors must be 1-D of equal length, got shapes "
+                f"{idx.shape} and {td.shape}"
+            )
+        # uint64 beyond int64 wraps negative and is rejected by the kernel.
+        idx = np.ascontiguousarray(idx, dtype=np.int64)
+        return idx, np.ascontiguousarray(td, dtype=np.float64)
+
     def update_priorities(self, indices: object, td_errors: object) -> None:
         """Set p = |δ| + ε and leaves p**α at ``indices`` (Alg. 1 l. 16, Eq. (6)).
 
@@ -594,34 +633,18 @@ class PrioritizedReplay:
         leaf, and every occurrence counts for the historical maximum. On any error
         nothing changes.
         """
-        idx = indices if type(indices) is np.ndarray else np.asarray(indices)
-        td = td_errors if type(td_errors) is np.ndarray else np.asarray(td_errors)
-        if idx.dtype is not _INT64:
-            if idx.dtype.kind not in "iu":
-                raise TypeError(f"indices must be integers, got dtype {idx.dtype}")
-            idx = idx.astype(np.int64)  # uint64 beyond int64 wraps negative: rejected below
-        if td.dtype is not _FLOAT64:
-            if td.dtype.kind not in "iuf":
-                raise TypeError(f"td_errors must be real numbers, got dtype {td.dtype}")
-            td = td.astype(np.float64)
-        if idx.ndim != 1 or td.shape != idx.shape:
-            raise ValueError(
-                "indices and td_errors must be 1-D of equal length, got shapes "
-                f"{idx.shape} and {td.shape}"
-            )
-        code = replay_update(
-            self._sums,
-            self._mins,
-            self._tsize,
-            self._p,
-            self._max_p,
-            self._size,
-            idx,
-            td,
-            self.alpha,
-            self.epsilon,
-            self._m_max,
-        )
+        idx, td = indices, td_errors
+        # Fast path for 1-D int64 / float64 arrays of equal shape; else the full check.
+        if (
+            type(idx) is not np.ndarray
+            or type(td) is not np.ndarray
+            or idx.dtype is not _INT64
+            or td.dtype is not _FLOAT64
+            or idx.ndim != 1
+            or td.shape != idx.shape
+        ):
+            idx, td = self._coerce_update(indices, td_errors)
+        code = replay_update(*self._update_args, self._size, idx, td)
         if code == _OK:
             return
         if code == _BAD_INDEX:

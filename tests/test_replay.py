@@ -154,7 +154,7 @@ def test_replay_update_compiled_equals_uncompiled(state, data, alpha, with_min):
         s, m = sums.copy(), (mins.copy() if with_min else np.empty(0))
         p = np.ones(n)
         top = np.ones(1)
-        code = f(s, m, size, p, top, n, idx, td, alpha, 1e-6, 1e300)
+        code = f(s, m, size, p, top, alpha, 1e-6, 1e300, n, idx, td)
         results.append((code, s, m, p, top))
     for x, y in zip(*results, strict=True):
         assert np.array_equal(x, y)
@@ -632,3 +632,32 @@ def test_chi_square_sampling_frequencies_match_p_alpha(K):
     assert np.allclose(r.probabilities(), target)
     assert chi2_sf(chi2(counts, target), n - 1) > 1e-3
     assert chi2_sf(chi2(counts, p / p.sum()), n - 1) < 1e-3
+
+
+# --------------------------------------------------------------------------- caching
+def test_numba_cache_is_written_then_loaded_by_a_fresh_process(tmp_path):
+    """cache=True: a second process loads the compiled sampling kernel instead of
+    compiling it (issue 2: compile time is paid once, not per run)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "from refcla import replay\n"
+        "r = replay.PrioritizedReplay(5, 2, 1)\n"
+        "r.add([0, 0], [0], 0, [0, 0], False)\n"
+        "r.sample(3, np.random.default_rng(0), 0.4)\n"
+        "s = replay.replay_sample.stats\n"
+        "print(len(s.cache_hits), len(s.cache_misses))\n"
+    )
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    env.pop("NUMBA_DISABLE_JIT", None)
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        ).stdout.split()
+        for _ in range(2)
+    ]
+    assert runs[0] == ["0", "1"]  # first process compiles and writes the cache
+    assert runs[1] == ["1", "0"]  # the next one loads it

@@ -152,7 +152,9 @@ b = buf.sample(64, rng, 0.4)
 t3 = time.perf_counter()
 buf.update_priorities(b.indices, np.ones(64))
 t4 = time.perf_counter()
-print(t1 - t0, t2 - t1, t3 - t2, t4 - t3)
+from refcla import replay
+hit = int(bool(replay.replay_sample.stats.cache_hits))
+print(t1 - t0, t2 - t1, t3 - t2, t4 - t3, hit)
 """
 
 
@@ -170,18 +172,21 @@ def bench_startup(repeats: int) -> dict:
                     text=True,
                     check=True,
                 )
-                imp, first_add, first_sample, first_update = map(float, res.stdout.split())
+                imp, first_add, first_sample, first_update, hit = res.stdout.split()
                 out[kind].append(
                     {
-                        "import_s": imp,
-                        "first_adds_s": first_add,
-                        "first_sample_s": first_sample,
-                        "first_update_s": first_update,
+                        "import_s": float(imp),
+                        "first_adds_s": float(first_add),
+                        "first_sample_s": float(first_sample),
+                        "first_update_s": float(first_update),
+                        "sample_kernel_from_cache": hit == "1",
                     }
                 )
     summary = {}
     for kind, runs in out.items():
-        summary[kind] = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
+        keys = [k for k in runs[0] if k.endswith("_s")]
+        summary[kind] = {key: statistics.median(r[key] for r in runs) for key in keys}
+        summary[kind]["sample_kernel_from_cache"] = all(r["sample_kernel_from_cache"] for r in runs)
     summary["repeats"] = repeats
     return summary
 
@@ -208,8 +213,10 @@ def main() -> None:
         for kind in ("cold", "warm"):
             s = startup[kind]
             print(
-                f"{kind:>4} start: import {s['import_s']:.3f} s, first sample "
-                f"{s['first_sample_s']:.3f} s, first update {s['first_update_s']:.3f} s"
+                f"{kind:>4} start: import {s['import_s']:.3f} s, first adds "
+                f"{s['first_adds_s']:.3f} s, first sample {s['first_sample_s']:.3f} s, "
+                f"first update {s['first_update_s']:.3f} s, "
+                f"sample kernel from cache: {s['sample_kernel_from_cache']}"
             )
     import numba
 
