@@ -333,3 +333,29 @@ def test_figure_scripts_run_on_synthetic_sweep_results(tmp_path):
         assert (figures / f"{script}.csv").exists()
     fig4 = _rows(figures / "fig4_swap_cause.csv")
     assert fig4[-1]["segment"] == "all" and int(fig4[-1]["records"]) > 0
+
+
+def test_a_tiny_real_training_sweep(tmp_path):
+    """The default run function trains through refcla.train and the tables fill."""
+    pytest.importorskip("dm_control")
+    spec = sweep.resolve_spec(
+        {
+            "name": "tiny",
+            "seeds": 1,
+            "config": {
+                "steps": 300,
+                "warmup": 100,
+                "batch_size": 16,
+                "hidden": [16, 16],
+                "eval_every": 300,
+                "eval_episodes": 1,
+                "checkpoint_every": 0,
+            },
+            "grid": [{"scheme": ["per", "per+cla"], "capacity": 100}],
+        }
+    )
+    report = sweep.run_sweep(spec, tmp_path, jobs=2, progress=False)
+    assert report.ok, report.text()
+    rows = _rows(tmp_path / "summary.csv")
+    assert [r["steps"] for r in rows] == ["300", "300"]
+    assert sum(int(r["episodes"]) for r in rows) == len(_rows(tmp_path / "episodes.csv"))
