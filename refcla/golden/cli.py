@@ -124,7 +124,10 @@ def _cmd_conformance(args: argparse.Namespace) -> int:
         argv += ["--adapter-exec", args.exec_cmd]
     if args.profile:
         argv += ["--conformance-profile", args.profile]
-    argv += list(args.pytest_args or [])
+    extra = list(args.pytest_args or [])
+    if extra[:1] == ["--"]:
+        extra = extra[1:]
+    argv += extra
     return int(pytest.main(argv))
 
 

@@ -341,15 +341,16 @@ def _errors(x: Any, schema: dict, root: dict, path: str) -> Iterable[str]:
                 yield f"{path}: matches {matches} of the {key} alternatives"
 
 
-def validate(doc: Any, schema: dict) -> list[str]:
+def validate(doc: Any, schema: dict, root: dict | None = None) -> list[str]:
     """Return the list of schema violations of ``doc`` (empty when it conforms).
 
     A small checker for the JSON Schema keywords the shipped schemas use (``type``,
     ``required``, ``properties``, ``additionalProperties``, ``items``, ``enum``,
     ``const``, ``pattern``, ``minimum``, ``minItems``, ``minLength``, ``uniqueItems``,
     ``anyOf``, ``oneOf``, ``not``, local ``$ref``), so that ``jsonschema`` is not a dependency.
+    ``root`` is the document ``$ref`` s resolve against (default: ``schema`` itself).
     """
-    return list(_errors(doc, schema, schema, "$"))
+    return list(_errors(doc, schema, schema if root is None else root, "$"))
 
 
 def check_file(doc: Any, name: str = "<file>") -> None:

@@ -11,6 +11,7 @@ address to write, so the frozen region is ``κ, κ+1, …, κ+F−1 (mod N)``.
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import numpy as np
@@ -19,6 +20,16 @@ __all__ = ["RefclaAdapter", "OUTCOME_NAMES"]
 
 #: Names of the per-sample outcomes of Alg. 3 in the golden files.
 OUTCOME_NAMES = {1: "swapped", 2: "no_partner", 3: "sample_frozen", 4: "self"}
+
+
+def _kernel_takes_tally() -> bool:
+    from refcla.cla import classification_swap
+
+    fn = getattr(classification_swap, "py_func", classification_swap)
+    return "tally" in inspect.signature(fn).parameters
+
+
+_KERNEL_TAKES_TALLY = _kernel_takes_tally()
 
 
 def _i64(x: Any) -> np.ndarray:
@@ -251,9 +262,23 @@ class RefclaAdapter:
             addrs = _i64(step["addresses"])
             td = _f64(step["td_abs"])
             out = np.zeros((8, max(1, addrs.size)), dtype=np.int64)
-            n, _ = classification_swap(
-                addrs, td, lb, starts, lens, lst, ptr, self._kappa(step), frozen, -1, out, occupant
-            )
+            args = [
+                addrs,
+                td,
+                lb,
+                starts,
+                lens,
+                lst,
+                ptr,
+                self._kappa(step),
+                frozen,
+                -1,
+                out,
+                occupant,
+            ]
+            if _KERNEL_TAKES_TALLY:
+                args.append(np.zeros(4, dtype=np.int64))
+            n = int(classification_swap(*args)[0])
             swaps = out[:2, :n].T.copy()
             for a, b in swaps:
                 cont[a], cont[b] = cont[b], cont[a]

@@ -162,13 +162,14 @@ def build_sumtree() -> CaseFile:
         },
     )
     g.add(
-        "masses 1e-300 and 1: the tiny leaf is found only by queries below 1e-300",
+        "masses 1e-300 and 1: the tiny leaf is found only by queries below 1e-300 (no query "
+        "sits where 1 + 1e-300 rounds, so every summation order agrees)",
         ["TinyMass", "LastLeaf"],
         {
             "capacity": 4,
             "set_indices": np.arange(4),
             "set_values": np.array([1e-300, 1.0, 1e-300, 1.0]),
-            "queries": np.array([0.0, 5e-301, 1e-300, 1.0, _below(2.0)]),
+            "queries": np.array([0.0, 5e-301, 1e-300, 0.5, 1.5, _below(2.0)]),
         },
     )
     g2 = f.group("sumtree", comment="masses p^alpha of random priorities")

@@ -1,0 +1,88 @@
+"""The pytest plugin of the conformance suite: ``--adapter``, ``--adapter-exec`` and the
+``adapter`` fixture.
+
+Load it with ``-p refcla.conformance.plugin`` (needed for the options when the suite is
+collected with ``--pyargs``; pytest reads a package's ``conftest.py`` too late for
+command-line options). The adapter may also come from the environment variables
+``REFCLA_ADAPTER`` (``MODULE:OBJECT``) or ``REFCLA_ADAPTER_EXEC`` (a command).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+DEFAULT_ADAPTER = "refcla.golden.adapters.refcla_adapter:RefclaAdapter"
+
+_PROFILES = {"dev": 50, "ci": 500, "thorough": 10_000}
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    """Add ``--adapter``, ``--adapter-exec`` and ``--conformance-profile`` (once)."""
+    group = parser.getgroup("refcla-conformance", "refcla conformance suite")
+    try:
+        group.addoption(
+            "--adapter",
+            default=None,
+            metavar="MODULE:OBJECT",
+            help="adapter under test (default: refcla's own)",
+        )
+        group.addoption(
+            "--adapter-exec",
+            default=None,
+            metavar="CMD",
+            help="a command speaking the JSON-lines adapter protocol",
+        )
+        group.addoption(
+            "--conformance-profile",
+            default=None,
+            choices=sorted(_PROFILES),
+            help="Hypothesis profile (default: $HYPOTHESIS_PROFILE or dev)",
+        )
+    except ValueError:  # already added (plugin and conftest both loaded)
+        pass
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Register the dev/ci/thorough Hypothesis profiles if missing and load one."""
+    from hypothesis import HealthCheck, settings
+    from hypothesis.errors import InvalidArgument
+
+    for name, n in _PROFILES.items():
+        try:
+            settings.get_profile(name)
+        except InvalidArgument:
+            settings.register_profile(
+                name,
+                max_examples=n,
+                deadline=None,
+                derandomize=name == "ci",
+                suppress_health_check=[HealthCheck.too_slow],
+            )
+    chosen = _option(config, "--conformance-profile") or os.environ.get("HYPOTHESIS_PROFILE")
+    if chosen in _PROFILES:
+        settings.load_profile(chosen)
+
+
+def _option(config: pytest.Config, name: str) -> Any:
+    try:
+        return config.getoption(name)
+    except ValueError:
+        return None
+
+
+@pytest.fixture(scope="session")
+def adapter(request: pytest.FixtureRequest) -> Iterator[Any]:
+    """The :class:`refcla.golden.adapter.Client` under test (session-wide)."""
+    from refcla.golden.adapter import open_client
+
+    spec = _option(request.config, "--adapter") or os.environ.get("REFCLA_ADAPTER")
+    cmd = _option(request.config, "--adapter-exec") or os.environ.get("REFCLA_ADAPTER_EXEC")
+    if spec is None and cmd is None:
+        spec = DEFAULT_ADAPTER
+    client = open_client(spec, cmd)
+    yield client
+    client.close()

@@ -1,0 +1,391 @@
+"""The golden files and the cross-check kit: shipped files verify, regenerate to the same
+bytes, the reference adapter passes, the broken one is flagged, ``--exec`` works, and a
+tampered, missing or unknown-version file fails loudly."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from refcla.golden.adapter import AdapterError, ExecClient, PythonClient, Skip, load_adapter
+from refcla.golden.build import library_versions
+from refcla.golden.format import (
+    GoldenFormatError,
+    check_file,
+    data_dir,
+    decode,
+    dumps,
+    encode,
+    load_schema,
+    validate,
+)
+from refcla.golden.generate import GENERATORS, generate
+from refcla.golden.runner import compare, load_cases, run_cases
+from refcla.golden.verify import check_adapter, verify, verify_manifest
+
+BROKEN = "refcla.golden.adapters.broken:BrokenAdapter"
+SHIPPED = sorted(p for p in data_dir().glob("*.json") if p.name != "MANIFEST.json")
+
+
+def _doc(path: Path) -> dict:
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+# --------------------------------------------------------------------------- shipped files
+
+
+def test_every_generator_has_a_shipped_file_and_the_manifest_checks():
+    files = verify_manifest()
+    assert {p.stem for p in files} == set(GENERATORS)
+    assert {p.name for p in files} == {p.name for p in SHIPPED}
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_shipped_file_is_well_formed_and_says_it_is_generated(path):
+    doc = _doc(path)
+    check_file(doc, path.name)
+    assert doc["generated_by"]["module"] == "refcla.golden.generate"
+    assert "do not edit" in doc["generated_by"]["note"]
+    assert set(doc["generator_versions"]) >= {"refcla", "numpy", "mujoco"}
+    for ref in doc["paper_ref"]:
+        assert ref.startswith(("Eq. (", "Alg. ", "Table I", "Fig. ", "Sec. ")), ref
+
+
+def test_shipped_files_validate_with_jsonschema_too():
+    jsonschema = pytest.importorskip("jsonschema")
+    golden = jsonschema.Draft202012Validator(load_schema("golden-v1.json"))
+    for path in SHIPPED:
+        errors = list(golden.iter_errors(_doc(path)))
+        assert not errors, f"{path.name}: {errors[0].message}"
+    manifest = jsonschema.Draft202012Validator(load_schema("manifest-v1.json"))
+    assert not list(manifest.iter_errors(_doc(data_dir() / "MANIFEST.json")))
+
+
+def test_refcla_passes_every_shipped_case():
+    report = verify()
+    assert report.ok, report.format_table()
+    assert all(r.status == "pass" for r in report.results if not r.case.slow)
+    assert len(report.results) == sum(_doc(p)["numberOfTests"] for p in SHIPPED)
+
+
+def test_regenerating_gives_byte_identical_files(tmp_path):
+    generate(tmp_path)
+    installed = library_versions()
+    for path in [*SHIPPED, data_dir() / "MANIFEST.json"]:
+        new = tmp_path / path.name
+        assert new.is_file(), f"{path.name} not regenerated"
+        if path.name != "MANIFEST.json" and _doc(path)["generator_versions"] != installed:
+            pytest.skip(f"{path.name} was generated with other library versions")
+        assert new.read_bytes() == path.read_bytes(), f"{path.name} differs from a regeneration"
+    extra = {p.name for p in tmp_path.iterdir()} - {p.name for p in data_dir().iterdir()}
+    assert not extra
+
+
+# --------------------------------------------------------------------------- adapters
+
+
+def test_broken_adapter_is_flagged_exactly_where_its_bugs_are():
+    report = check_adapter(adapter=BROKEN)
+    assert not report.ok
+    status = report.unit_status()
+    for unit in ("sumtree", "sampling", "classification_swap", "worked_example"):
+        assert status[unit] == "FAIL", unit
+    for unit in ("beta", "replacement", "segmentation", "segment_table", "lifetimes"):
+        assert status[unit] == "pass", unit
+    flagged = {f for r in report.failures() for f in r.case.flags}
+    assert {"LastLeaf", "FrozenSkip"} <= flagged
+    table = report.format_table()
+    assert "FAIL" in table and "first difference" in table and "(exact)" in table
+
+
+class _Partial:
+    """Implements one method; everything else must be reported as skipped."""
+
+    def beta_schedule(self, start, increment, end, n_batches):
+        return {"beta": np.minimum(end, start + increment * np.asarray(n_batches))}
+
+    def sumtree(self, **kwargs):
+        raise NotImplementedError("not ported yet")
+
+
+def test_unimplemented_methods_are_skipped_not_failed():
+    client = PythonClient(_Partial(), name="partial")
+    report = run_cases(client, load_cases([data_dir() / "beta.json", data_dir() / "sumtree.json"]))
+    status = report.unit_status()
+    assert status == {"beta": "pass", "sumtree": "skip"}
+    assert report.ok
+    assert "not ported yet" in report.format_table()
+
+
+_EXEC_SCRIPT = textwrap.dedent(
+    """
+    import json, sys
+    import numpy as np
+    from refcla.golden.format import decode
+
+    for line in sys.stdin:
+        req = json.loads(line)
+        rid, method, inp = req["id"], req["method"], decode(req["inputs"])
+        if method == "sumtree":
+            leaves = np.zeros(inp["capacity"])
+            for i, v in zip(inp["set_indices"], inp["set_values"]):
+                leaves[i] = v
+            cum = np.cumsum(leaves)
+            idx = np.searchsorted(cum, inp["queries"], side="right")
+            last = int(np.nonzero(leaves)[0][-1])
+            idx = np.minimum(idx, last)
+            out = {"leaves": [float(x) for x in leaves],
+                   "total": {"f64": float(cum[-1]).hex(), "dec": repr(float(cum[-1]))},
+                   "indices": idx.tolist()}
+            print(json.dumps({"id": rid, "outputs": out}), flush=True)
+        elif method == "beta_schedule":
+            n = np.asarray(inp["n_batches"])
+            b = np.minimum(inp["end"], inp["start"] + inp["increment"] * n)
+            print(json.dumps({"id": rid, "outputs": {"beta": b.tolist()}}), flush=True)
+        else:
+            print(json.dumps({"id": rid, "skip": "only sumtree and beta here"}), flush=True)
+    """
+)
+
+
+def test_exec_protocol_with_a_python_subprocess(tmp_path):
+    script = tmp_path / "port.py"
+    script.write_text(_EXEC_SCRIPT)
+    report = check_adapter(exec_cmd=f"{sys.executable} {script}")
+    status = report.unit_status()
+    assert status["sumtree"] == "pass", report.format_table()
+    assert status["beta"] == "pass", report.format_table()
+    assert status["segmentation"] == "skip"
+    assert report.ok
+
+
+def test_exec_protocol_errors_are_loud(tmp_path):
+    script = tmp_path / "bad.py"
+    script.write_text("import sys\nfor line in sys.stdin:\n    print('not json', flush=True)\n")
+    with ExecClient(f"{sys.executable} {script}") as client:
+        with pytest.raises(AdapterError, match="not JSON"):
+            client.call("beta_schedule", {"start": 0.4})
+    script.write_text("import sys\nsys.stdin.readline()\n")
+    with ExecClient(f"{sys.executable} {script}") as client:
+        with pytest.raises(AdapterError, match="exited"):
+            client.call("beta_schedule", {"start": 0.4})
+    report = check_adapter(exec_cmd=f"{sys.executable} {script}", units=["beta"])
+    assert not report.ok and report.counts()["error"] >= 1
+
+
+def test_load_adapter_rejects_bad_specs():
+    with pytest.raises(AdapterError, match="MODULE:OBJECT"):
+        load_adapter("no_colon")
+    with pytest.raises(AdapterError, match="cannot import"):
+        load_adapter("refcla.no_such_module:X")
+    with pytest.raises(AdapterError, match="no attribute"):
+        load_adapter("refcla.golden.adapters.broken:Nope")
+    assert type(load_adapter(BROKEN)).__name__ == "BrokenAdapter"
+
+
+def test_python_client_skips_missing_methods():
+    with pytest.raises(Skip):
+        PythonClient(object()).call("sumtree", {})
+
+
+# --------------------------------------------------------------------------- failing loudly
+
+
+def _copy_data(tmp_path: Path) -> Path:
+    folder = tmp_path / "data"
+    shutil.copytree(data_dir(), folder)
+    return folder
+
+
+def test_a_tampered_file_fails_the_manifest(tmp_path):
+    folder = _copy_data(tmp_path)
+    path = folder / "beta.json"
+    path.write_text(path.read_text().replace('"0.4"', '"0.40"', 1))
+    with pytest.raises(GoldenFormatError, match="sha256"):
+        verify_manifest(folder)
+
+
+def test_a_missing_or_unlisted_file_fails(tmp_path):
+    folder = _copy_data(tmp_path)
+    (folder / "lifetimes.json").unlink()
+    with pytest.raises(GoldenFormatError, match="missing"):
+        verify_manifest(folder)
+    folder = _copy_data(tmp_path / "b")
+    shutil.copy(folder / "beta.json", folder / "extra.json")
+    with pytest.raises(GoldenFormatError, match="not listed"):
+        verify_manifest(folder)
+    (folder / "MANIFEST.json").unlink()
+    with pytest.raises(GoldenFormatError, match="missing manifest"):
+        verify_manifest(folder)
+
+
+def test_an_unknown_schema_version_is_rejected():
+    doc = _doc(data_dir() / "beta.json")
+    doc["schema"] = "golden-v2.json"
+    with pytest.raises(GoldenFormatError, match="unknown schema version"):
+        check_file(doc, "beta.json")
+
+
+def test_schema_violations_and_unexplained_flags_are_rejected():
+    doc = _doc(data_dir() / "beta.json")
+    bad = json.loads(json.dumps(doc))
+    bad["testGroups"][0]["tests"][0]["flags"].append("Unexplained")
+    with pytest.raises(GoldenFormatError, match="not in notes"):
+        check_file(bad, "x")
+    bad = json.loads(json.dumps(doc))
+    del bad["testGroups"][0]["tests"][0]["tcId"]
+    with pytest.raises(GoldenFormatError, match="tcId"):
+        check_file(bad, "x")
+    bad = json.loads(json.dumps(doc))
+    bad["testGroups"][0]["tests"][0]["expected"]["beta"]["hex"][0] = "0.4"
+    with pytest.raises(GoldenFormatError, match="schema violations"):
+        check_file(bad, "x")
+    lifetimes = _doc(data_dir() / "lifetimes.json")
+    lifetimes["testGroups"][0]["tests"][0]["rtol"] = 1e-9
+    with pytest.raises(GoldenFormatError, match="integer-only"):
+        check_file(lifetimes, "x")
+
+
+def test_a_changed_expectation_fails_verification(tmp_path):
+    folder = _copy_data(tmp_path)
+    doc = _doc(folder / "replacement.json")
+    doc["testGroups"][0]["tests"][3]["expected"]["addresses"]["data"][3] = 2
+    (folder / "replacement.json").write_text(dumps(doc))
+    from refcla.golden.generate import build_manifest
+
+    (folder / "MANIFEST.json").write_text(dumps(build_manifest(folder)))
+    report = verify(folder, units=["replacement"])
+    assert not report.ok
+    assert "addresses[3]: expected 2, got 0" in report.format_table()
+
+
+# --------------------------------------------------------------------------- format
+
+
+_finite_or_not = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from(
+    [0.0, -0.0, 5e-324, -5e-324, math.inf, -math.inf, 1.0 - 2.0**-53]
+)
+
+
+@given(st.lists(_finite_or_not, max_size=6), st.lists(st.integers(-(2**62), 2**62), max_size=6))
+def test_encode_decode_round_trips_bit_for_bit(xs, ns):
+    value = {
+        "f": np.array(xs, dtype=np.float64),
+        "i": np.array(ns, dtype=np.int64),
+        "s": xs[0] if xs else 1.5,
+        "nest": [{"b": np.array([True, False])}],
+    }
+    text = dumps(encode(value))
+    back = decode(json.loads(text))
+    # Bit for bit, except that every NaN reads back as the one quiet NaN.
+    nan = np.isnan(value["f"])
+    np.testing.assert_array_equal(np.isnan(back["f"]), nan)
+    assert back["f"][~nan].tobytes() == value["f"][~nan].tobytes()
+    np.testing.assert_array_equal(back["i"], value["i"])
+    if xs and not math.isnan(xs[0]):
+        assert np.float64(back["s"]).tobytes() == np.float64(xs[0]).tobytes()
+    assert back["nest"][0]["b"].tolist() == [True, False]
+    assert dumps(encode(back)) == text
+    schema = load_schema("golden-v1.json")
+    assert not validate(json.loads(text)["f"], schema["$defs"]["array"], schema)
+    assert validate(
+        {"dtype": "float64", "shape": [1], "hex": ["1.0"], "dec": ["1"]},
+        schema["$defs"]["array"],
+        schema,
+    )
+
+
+def test_compare_reports_the_first_difference_with_its_tolerance():
+    exp = {"a": np.array([1, 2, 3]), "x": 1.0, "w": np.array([[1.0, 2.0], [3.0, 4.0]])}
+    assert (
+        compare(exp, {"a": [1, 2, 3], "x": 1.0 + 1e-13, "w": exp["w"] * (1 + 1e-13)}, 0.0, 1e-12)
+        is None
+    )
+    m = compare(exp, {"a": [1, 2, 4], "x": 1.0, "w": exp["w"]}, 0.0, 1e-12)
+    assert m.path == "a[2]" and m.expected == 3 and m.actual == 4 and m.atol == 0
+    m = compare(exp, {"a": [1, 2, 3], "x": 1.0, "w": [[1.0, 2.0], [3.1, 4.0]]}, 0.0, 1e-12)
+    assert m.path == "w[1,0]" and "rtol=1e-12" in m.describe()
+    assert compare(exp, {"a": [1, 2, 3], "x": 1.0}, 0, 0).reason == "missing output"
+    assert "shape" in compare(exp, {"a": [1, 2], "x": 1.0, "w": exp["w"]}, 0, 0).reason
+    assert compare({"v": math.nan}, {"v": float("nan")}, 0, 0) is None
+    assert compare({"v": math.inf}, {"v": 1e308}, 1e300, 1.0) is not None
+    assert compare({"v": 1.0}, {"v": 1.0 + 2**-52}, 0, 0) is not None
+    assert compare({"s": ["swapped"]}, {"s": ["self"]}, 0, 0).path == "s[0]"
+
+
+def test_case_flags_name_known_bugs():
+    flags = {f for c in load_cases() for f in c.flags}
+    for bug in (
+        "LastLeaf",
+        "NonPowerOfTwo",
+        "QueryAtTotalMinusUlp",
+        "ZeroLeaf",
+        "NewItemMaxPriority",
+        "ISWeightMass",
+        "Cap",
+        "InBatchMoved",
+        "FrozenSkip",
+        "TiesOldestFirst",
+        "EmptySegment",
+        "PhiBelowOne",
+    ):
+        assert bug in flags, bug
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def _parser():
+    import argparse
+
+    from refcla.golden.cli import add_conformance_parser, add_golden_parser
+
+    parser = argparse.ArgumentParser(prog="refcla")
+    sub = parser.add_subparsers(dest="command")
+    add_golden_parser(sub)
+    add_conformance_parser(sub)
+    return parser
+
+
+def test_cli_parsers_import_nothing_heavy():
+    code = (
+        "import sys, argparse; from refcla.golden.cli import add_golden_parser, "
+        "add_conformance_parser; p = argparse.ArgumentParser(); s = p.add_subparsers(); "
+        "add_golden_parser(s); add_conformance_parser(s); p.format_help();"
+        "print(','.join(m for m in ('numpy', 'numba', 'mujoco', 'dm_control', 'pytest') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
+
+
+def test_cli_verify_generate_and_check(tmp_path, capsys):
+    parser = _parser()
+    args = parser.parse_args(["golden", "verify", "--units", "beta,lifetimes"])
+    assert args.func(args) == 0
+    assert "2 passed" not in capsys.readouterr().out  # 8 cases: 3 beta + 5 lifetimes
+    args = parser.parse_args(["golden", "generate", "--out", str(tmp_path), "--units", "beta"])
+    assert args.func(args) == 0
+    assert "wrote beta.json" in capsys.readouterr().out
+    assert (tmp_path / "beta.json").read_bytes() == (data_dir() / "beta.json").read_bytes()
+    args = parser.parse_args(
+        ["golden", "check", "--adapter", BROKEN, "--units", "sumtree", "--json"]
+    )
+    assert args.func(args) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["units"] == {"sumtree": "FAIL"}
+    args = parser.parse_args(["golden", "check", "--adapter", "nope:X"])
+    assert args.func(args) == 1
+    assert "FAILED" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        parser.parse_args(["golden", "check"])
