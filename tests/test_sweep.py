@@ -337,7 +337,7 @@ def test_figure_scripts_run_on_synthetic_sweep_results(tmp_path):
 
 def test_a_tiny_real_training_sweep(tmp_path):
     """The default run function trains through refcla.train and the tables fill."""
-    pytest.importorskip("dm_control")
+    pytest.importorskip("mujoco")
     spec = sweep.resolve_spec(
         {
             "name": "tiny",
