@@ -102,9 +102,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"{'workers':>7} {'wall s':>8} {'runs/h':>8} {'steps/s':>8} {'efficiency':>10}")
     for r in rows:
+        eff = r["scaling_efficiency"]
         print(
             f"{r['workers']:>7} {r['wall_s_median']:>8.1f} {r['runs_per_hour']:>8.1f} "
-            f"{r['steps_per_s']:>8.1f} {r['scaling_efficiency']:>10.2f}"
+            f"{r['steps_per_s']:>8.1f} {'-' if eff is None else f'{eff:.2f}':>10}"
         )
     result = {
         "benchmark": "sweep runner: runs per hour at 1 and 2 workers, IP per+cla N=1000",
