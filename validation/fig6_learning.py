@@ -10,7 +10,9 @@ environment steps, the same way. The paper plots the mean of 30 runs.
 Outputs ``validation/figures/fig6_learning.png``, ``fig6_learning.csv`` (task, label,
 curve, x, mean, ci_low, ci_high, n_seeds) and ``fig6_summary.csv`` (per task and arm:
 seeds, mean evaluation return over the run, final evaluation return, each with its
-interval, and the share of seeds whose evaluation reached the task's target).
+interval, and the share of seeds whose evaluation reached the task's target) and
+``fig6_comparisons.csv`` (PER+CLA minus each other arm in mean evaluation return over the
+run, with a 95% bootstrap interval resampling each arm's seeds).
 """
 
 from __future__ import annotations
@@ -92,6 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     fig, axes = plt.subplots(2, len(folders), figsize=(6.8 * len(folders), 8.6), squeeze=False)
     colors = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
     curve_rows, summary_rows = [], []
+    per_seed: dict = {}
     for col, (task, folder) in enumerate(folders.items()):
         labels, episodes, evals, meta = load(folder)
         config = meta["spec"]["config"]
@@ -145,6 +148,7 @@ def main(argv: list[str] | None = None) -> int:
             final = np.array([pts[-1][1] for pts in evals[lab].values()])
             a_m, a_lo, a_hi = bootstrap_ci(auc[:, None])
             f_m, f_lo, f_hi = bootstrap_ci(final[:, None])
+            per_seed[(task, lab)] = auc
             sums = meta["summaries"][lab]
             reached = [s for s in sums if s.get("first_eval_target_step")]
             summary_rows.append(
@@ -189,7 +193,44 @@ def main(argv: list[str] | None = None) -> int:
     )
     cols = list(summary_rows[0])
     write_csv(FIGURES / "fig6_summary.csv", summary_rows, cols)
-    print(f"wrote {path}, fig6_learning.csv and fig6_summary.csv")
+    # PER+CLA against each other arm: difference of the per-seed mean evaluation return,
+    # with a bootstrap interval resampling the seeds of both arms independently.
+    comparisons = []
+    rng = np.random.default_rng(0)
+    for task in folders:
+        cla = [k for k in per_seed if k[0] == task and "CLA" in k[1]]
+        for _, cla_label in cla:
+            a = per_seed[(task, cla_label)]
+            for (t, other), b in per_seed.items():
+                if t != task or other == cla_label:
+                    continue
+                diffs = [
+                    rng.choice(a, a.size).mean() - rng.choice(b, b.size).mean() for _ in range(4000)
+                ]
+                lo, hi = np.quantile(diffs, [0.025, 0.975])
+                comparisons.append(
+                    dict(
+                        task=task,
+                        arm=cla_label,
+                        versus=other,
+                        difference=a.mean() - b.mean(),
+                        ci_low=lo,
+                        ci_high=hi,
+                        n_seeds=a.size,
+                        n_seeds_versus=b.size,
+                    )
+                )
+    write_csv(
+        FIGURES / "fig6_comparisons.csv",
+        comparisons,
+        ["task", "arm", "versus", "difference", "ci_low", "ci_high", "n_seeds", "n_seeds_versus"],
+    )
+    print(f"wrote {path}, fig6_learning.csv, fig6_summary.csv and fig6_comparisons.csv")
+    for c in comparisons:
+        print(
+            f"{c['task']:<25} {c['arm']} - {c['versus']}: mean eval return difference "
+            f"{c['difference']:+.1f} [{c['ci_low']:+.1f}, {c['ci_high']:+.1f}]"
+        )
     for r in summary_rows:
         print(
             f"{r['task']:<25} {r['label']:<32} n={r['n_seeds']}  mean eval "
