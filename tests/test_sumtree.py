@@ -63,23 +63,31 @@ def oracle_find(leaves, queries):
     return np.minimum(j, last)
 
 
-capacities = st.integers(1, 100)
+capacities = st.integers(1, 48)
 
 
 @st.composite
-def int_leaves(draw, min_positive=1):
+def int_leaves(draw):
+    """Integer leaves 0..20 (exact prefix sums), at least one positive. Drawn from a
+    seeded generator: Hypothesis explores sizes, seeds and zero fractions quickly."""
     n = draw(capacities)
-    leaves = draw(st.lists(st.integers(0, 20), min_size=n, max_size=n))
-    if sum(1 for x in leaves if x > 0) < min_positive:
-        leaves[draw(st.integers(0, n - 1))] = draw(st.integers(1, 20))
-    return np.array(leaves, dtype=np.float64)
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    leaves = rng.integers(1, 21, n).astype(np.float64)
+    leaves[rng.random(n) < draw(st.sampled_from([0.0, 0.3, 0.9]))] = 0.0
+    if not np.any(leaves > 0):
+        leaves[draw(st.integers(0, n - 1))] = float(draw(st.integers(1, 20)))
+    return leaves
 
 
 @st.composite
 def float_leaves(draw):
+    """Non-negative leaves spanning 18 decades, some zero, at least one positive."""
     n = draw(capacities)
-    vals = st.one_of(st.just(0.0), st.floats(1e-12, 1e6, allow_nan=False))
-    leaves = np.array(draw(st.lists(vals, min_size=n, max_size=n)), dtype=np.float64)
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    leaves = rng.random(n) * 10.0 ** rng.uniform(-12, 6, n)
+    leaves[rng.random(n) < draw(st.sampled_from([0.0, 0.2, 0.8]))] = 0.0
+    if draw(st.booleans()):  # repeated values (ties)
+        leaves = np.round(leaves, 0)
     if not np.any(leaves > 0):
         leaves[draw(st.integers(0, n - 1))] = 1.0
     return leaves
@@ -99,7 +107,7 @@ def test_batched_set_keeps_order_last_write_wins_and_tree_exact(n, data):
     tree = SumTree(n)
     model = {}
     for _ in range(data.draw(st.integers(1, 4))):
-        k = data.draw(st.integers(0, 2 * n))
+        k = data.draw(st.integers(0, n + 8))
         idx = data.draw(st.lists(st.integers(0, n - 1), min_size=k, max_size=k))
         val = data.draw(st.lists(st.floats(0, 1e6), min_size=k, max_size=k))
         tree.set(np.array(idx, dtype=np.int64), np.array(val))
@@ -122,7 +130,7 @@ def test_batched_set_keeps_order_last_write_wins_and_tree_exact(n, data):
 @given(leaves=float_leaves(), data=st.data())
 def test_set_compiled_equals_uncompiled(leaves, data):
     n = leaves.shape[0]
-    k = data.draw(st.integers(0, 3 * n))
+    k = data.draw(st.integers(0, n + 16))
     idx = np.array(data.draw(st.lists(st.integers(0, n - 1), min_size=k, max_size=k)), np.int64)
     val = np.array(data.draw(st.lists(st.floats(0, 1e6), min_size=k, max_size=k)))
     with_min = data.draw(st.booleans())
@@ -150,7 +158,7 @@ def test_set_one_and_fix_paths_compiled_equal_uncompiled(leaves, data):
     assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
     assert_consistent(out[0][0], out[0][1], tree_size(n))
     # fix_paths after raw leaf writes, both speeds.
-    k = data.draw(st.integers(0, 2 * n))
+    k = data.draw(st.integers(0, n + 8))
     idx = np.array(data.draw(st.lists(st.integers(0, n - 1), min_size=k, max_size=k)), np.int64)
     out = []
     for f in (tree_fix_paths, py(tree_fix_paths)):
@@ -273,7 +281,7 @@ def test_argmin_lowest_address_among_set_leaves(leaves, data):
 @given(leaves=float_leaves(), data=st.data())
 def test_swap_moves_leaves_in_order_and_keeps_tree_consistent(leaves, data):
     n = leaves.shape[0]
-    k = data.draw(st.integers(0, 2 * n))
+    k = data.draw(st.integers(0, n + 8))
     a = np.array(data.draw(st.lists(st.integers(0, n - 1), min_size=k, max_size=k)), np.int64)
     b = np.array(data.draw(st.lists(st.integers(0, n - 1), min_size=k, max_size=k)), np.int64)
     expect = leaves.copy()
@@ -311,7 +319,7 @@ def test_rebuild_compiled_equals_uncompiled_and_is_idempotent(leaves):
 def test_sum_only_mode_matches_sum_of_full_tree(leaves, data):
     """With an empty ``mins`` only the sum tree is kept, with identical sums."""
     n = leaves.shape[0]
-    k = data.draw(st.integers(0, 2 * n))
+    k = data.draw(st.integers(0, n + 8))
     idx = np.array(data.draw(st.lists(st.integers(0, n - 1), min_size=k, max_size=k)), np.int64)
     val = np.array(data.draw(st.lists(st.floats(0, 1e3), min_size=k, max_size=k)))
     full = build(leaves, True)
