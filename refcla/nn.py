@@ -112,11 +112,12 @@ _BIG = {dt: dt.type(np.finfo(dt).max) for dt in _DTYPES}  # largest finite value
 def nn_bias_relu(z, b):  # pragma: no cover - compiled; tested through py_func
     """In place: ``z[i, j] = relu(z[i, j] + b[j])``, with ``relu(v) = 0 if v < 0 else v`` (NaN
     propagates)."""
+    zero = z.dtype.type(0)  # a literal 0 would unify float32 with int to float64
     n, m = z.shape
     for i in range(n):
         for j in range(m):
             v = z[i, j] + b[j]
-            z[i, j] = 0 if v < 0 else v
+            z[i, j] = zero if v < zero else v
     return z
 
 
@@ -127,6 +128,7 @@ def nn_side_bias_relu(base, side, ws, b, out):  # pragma: no cover
     The side terms are added to ``base`` in increasing ``k``, then the bias. ``out`` may be
     ``base`` (in place).
     """
+    zero = out.dtype.type(0)
     n, m = out.shape
     d = side.shape[1]
     for i in range(n):
@@ -138,7 +140,7 @@ def nn_side_bias_relu(base, side, ws, b, out):  # pragma: no cover
                 out[i, j] += s * ws[k, j]
         for j in range(m):
             v = out[i, j] + b[j]
-            out[i, j] = 0 if v < 0 else v
+            out[i, j] = zero if v < zero else v
     return out
 
 
@@ -146,13 +148,14 @@ def nn_side_bias_relu(base, side, ws, b, out):  # pragma: no cover
 def nn_relu_backward(g, h, db, with_bias):  # pragma: no cover
     """In place ``g[i, j] = g[i, j] if h[i, j] > 0 else 0`` (``h`` is the ReLU output), and,
     if ``with_bias``, ``db[j] = sum_i g[i, j]`` over rows in increasing order."""
+    zero = g.dtype.type(0)
     n, m = g.shape
     if with_bias:
         for j in range(m):
-            db[j] = 0
+            db[j] = zero
     for i in range(n):
         for j in range(m):
-            v = g[i, j] if h[i, j] > 0 else 0
+            v = g[i, j] if h[i, j] > zero else zero
             g[i, j] = v
             if with_bias:
                 db[j] += v
@@ -165,14 +168,15 @@ def nn_outer_relu_backward(gcol, wrow, h, out, db, with_bias):  # pragma: no cov
     ``out[i, j] = gcol[i] * wrow[j] if h[i, j] > 0 else 0`` (the product ``g W^T`` of an
     ``(n, 1)`` delta with a ``(1, m)`` weight row, masked by ReLU'), and, if ``with_bias``,
     ``db[j] = sum_i out[i, j]``."""
+    zero = out.dtype.type(0)
     n, m = out.shape
     if with_bias:
         for j in range(m):
-            db[j] = 0
+            db[j] = zero
     for i in range(n):
         c = gcol[i]
         for j in range(m):
-            v = c * wrow[j] if h[i, j] > 0 else 0
+            v = c * wrow[j] if h[i, j] > zero else zero
             out[i, j] = v
             if with_bias:
                 db[j] += v
@@ -196,22 +200,27 @@ def nn_adamax_step(
     tau,
     one_minus_tau,
     with_average,
+    tiny,
 ):  # pragma: no cover
     """One Adamax step in place on flat arrays (see :class:`Adamax` for the formulas).
 
     ``lr_t`` is the bias-corrected step size ``lr / (1 - beta1**t)``. When
     ``weight_decay != 0`` the gradient is ``grad + weight_decay * decay_mask * theta``. When
     ``with_average``, also ``average[i] = tau * theta_new[i] + one_minus_tau * average[i]``
-    (:func:`soft_update` fused into the same pass).
+    (:func:`soft_update` fused into the same pass). Moments below ``tiny`` (the smallest
+    normal number of the dtype) in magnitude are set to 0 (NaN is kept).
     """
+    zero = theta.dtype.type(0)
     for i in range(theta.size):
         g = grad[i]
-        if weight_decay != 0:
+        if weight_decay != zero:
             g = g + weight_decay * decay_mask[i] * theta[i]
         mi = beta1 * m[i] + one_minus_beta1 * g
+        mi = zero if abs(mi) < tiny else mi
         a = abs(g)
         c = beta2 * u[i]
         ui = a if a > c else c
+        ui = zero if ui < tiny else ui
         m[i] = mi
         u[i] = ui
         th = theta[i] - lr_t * mi / (ui + eps)
@@ -240,19 +249,23 @@ def nn_adam_step(
     tau,
     one_minus_tau,
     with_average,
+    tiny,
 ):  # pragma: no cover
     """One Adam step in place on flat arrays (see :class:`Adam` for the formulas).
 
     ``step_size = lr / (1 - beta1**t)`` and ``sqrt_bias2 = sqrt(1 - beta2**t)``, so that
-    ``theta -= step_size * m / (sqrt(v) / sqrt_bias2 + eps)``. Weight decay and the fused
-    average as in :func:`nn_adamax_step`.
+    ``theta -= step_size * m / (sqrt(v) / sqrt_bias2 + eps)``. Weight decay, the fused
+    average and the flush of subnormal moments as in :func:`nn_adamax_step`.
     """
+    zero = theta.dtype.type(0)
     for i in range(theta.size):
         g = grad[i]
-        if weight_decay != 0:
+        if weight_decay != zero:
             g = g + weight_decay * decay_mask[i] * theta[i]
         mi = beta1 * m[i] + one_minus_beta1 * g
+        mi = zero if abs(mi) < tiny else mi
         vi = beta2 * v[i] + one_minus_beta2 * (g * g)
+        vi = zero if vi < tiny else vi
         m[i] = mi
         v[i] = vi
         th = theta[i] - step_size * mi / (np.sqrt(vi) / sqrt_bias2 + eps)
@@ -985,6 +998,7 @@ class _Optimizer:
             one_minus_beta2=s(1.0 - self.beta2),
             eps=s(self.eps),
             weight_decay=s(self.weight_decay),
+            tiny=s(np.finfo(dt).tiny),
         )
 
     @property
@@ -1066,6 +1080,13 @@ class Adamax(_Optimizer):
     :math:`\alpha/(1-\beta_1^t)` is computed in float64 and rounded to the dtype.
     Defaults :math:`\beta_1 = 0.9`, :math:`\beta_2 = 0.999`, :math:`\epsilon = 10^{-8}`.
     State: ``m``, ``u``, ``t``.
+
+    Subnormal moments are flushed: an :math:`m_t` or :math:`u_t` whose magnitude is below the
+    smallest normal number of the dtype (:math:`2^{-126}` in float32, :math:`2^{-1022}` in
+    float64) is set to 0. A coordinate whose gradient stays 0 (a dead ReLU) would otherwise
+    never reach 0, because :math:`\beta_1 \cdot 2^{-149}` rounds back to :math:`2^{-149}`, and
+    every later step would do slow subnormal arithmetic on it. The flush changes
+    :math:`\theta` only when :math:`|\theta|` is itself below about :math:`10^{-30}`.
     """
 
     _state_names = ("m", "u")
@@ -1104,6 +1125,7 @@ class Adamax(_Optimizer):
             s(tau),
             s(1.0 - tau),
             average is not None,
+            c["tiny"],
         )
 
 
@@ -1124,7 +1146,7 @@ class Adam(_Optimizer):
     Evaluated as ``theta -= (lr / (1 - beta1**t)) * m / (sqrt(v) / sqrt(1 - beta2**t) + eps)``
     with the two bias factors computed in float64 and rounded to the dtype.
     Defaults :math:`\beta_1 = 0.9`, :math:`\beta_2 = 0.999`, :math:`\epsilon = 10^{-8}`.
-    State: ``m``, ``v``, ``t``.
+    State: ``m``, ``v``, ``t``. Subnormal moments are flushed to 0 as in :class:`Adamax`.
     """
 
     _state_names = ("m", "v")
@@ -1166,4 +1188,5 @@ class Adam(_Optimizer):
             s(tau),
             s(1.0 - tau),
             average is not None,
+            c["tiny"],
         )

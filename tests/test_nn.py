@@ -443,6 +443,26 @@ def test_optimiser_state_dict_round_trip_and_validation():
         opt.step(a, g, average=b, tau=2.0)
 
 
+@pytest.mark.parametrize("cls", [Adamax, Adam])
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_moments_of_a_dead_coordinate_reach_zero(cls, dtype):
+    """With beta1 = 0.9 the smallest subnormal times 0.9 rounds back to itself: without the
+    flush, m of a coordinate whose gradient stays 0 would be stuck at 2^-149 (2^-1074)."""
+    opt = cls(2, 1e-3, dtype=dtype)
+    theta = np.ones(2, dtype)
+    opt.step(theta, np.array([1.0, 1.0], dtype))
+    zero = np.array([0.0, 1.0], dtype)
+    steps = 900 if dtype == np.float32 else 7200  # 0.1 * 0.9**t < 2**-126 (2**-1022)
+    for _ in range(steps):
+        opt.step(theta, zero)
+    assert opt.m[0] == 0.0 and opt.m[1] != 0.0
+    tiny = np.finfo(dtype).tiny
+    for moment in (opt.m, opt.state_dict()["u" if cls is Adamax else "v"]):
+        assert not np.any((moment != 0) & (np.abs(moment) < tiny))
+    stuck = dtype(np.finfo(dtype).smallest_subnormal)
+    assert dtype(0.9) * stuck == stuck  # why the flush is needed
+
+
 def test_soft_update_and_all_finite():
     t = np.array([1.0, 2.0, 3.0])
     s = np.array([3.0, 2.0, 1.0])

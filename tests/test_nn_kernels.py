@@ -130,9 +130,13 @@ def optimiser_args(kernel, dtype, size, seed, wd, with_average):
     grad = rng.standard_normal(size).astype(dtype)
     m = (0.1 * rng.standard_normal(size)).astype(dtype)
     second = np.abs(rng.standard_normal(size)).astype(dtype)
+    tiny = np.finfo(dtype).tiny
+    m[::3] = tiny * rng.uniform(0, 2, m[::3].size)  # around the flush threshold
+    m[1::5] = np.nan
+    second[::4] = tiny * rng.uniform(0, 2, second[::4].size)
     mask = (rng.random(size) < 0.5).astype(dtype)
     avg = rng.standard_normal(size).astype(dtype)
-    tail = (s(wd), mask, avg, s(0.01), s(0.99), with_average)
+    tail = (s(wd), mask, avg, s(0.01), s(0.99), with_average, s(np.finfo(dtype).tiny))
     if kernel is nn_adamax_step:
         head = (s(1e-3), s(0.9), s(0.1), s(0.999), s(1e-8))
     else:
@@ -161,6 +165,10 @@ def test_optimiser_kernels(kernel, dtype, size, seed, wd, with_average):
     a, c, _, _ = both(kernel, optimiser_args(kernel, dtype, size, seed, wd, with_average))
     assert_same(a, c)
     assert all(x.dtype == dtype for x in a if isinstance(x, np.ndarray))
+    tiny = np.finfo(dtype).tiny
+    for moment in (a[2], a[3]):  # no subnormal survives, NaN is kept
+        assert not np.any((moment != 0) & (np.abs(moment) < tiny))
+    assert np.isnan(a[2][1::5]).all()
 
 
 @pytest.mark.parametrize("dtype", DTYPES)
@@ -190,3 +198,35 @@ def test_all_finite(dtype, size, seed, bad):
     big = np.dtype(dtype).type(np.finfo(dtype).max)
     assert nn_all_finite(x, big) == expect
     assert py(nn_all_finite)(x, big) == expect
+
+
+def float32_calls():
+    """One float32 call of every kernel (all branches typed)."""
+    f = np.float32
+    z = np.ones((2, 3), f)
+    v = np.ones(3, f)
+    s = f(0.5)
+    yield nn_bias_relu, (z.copy(), v)
+    yield nn_side_bias_relu, (z.copy(), np.ones((2, 1), f), np.ones((1, 3), f), v, z.copy())
+    yield nn_relu_backward, (z.copy(), z, v.copy(), True)
+    yield nn_outer_relu_backward, (v[:2].copy(), v, z, z.copy(), v.copy(), True)
+    head = {nn_adamax_step: (s, s, s, s, s), nn_adam_step: (s, s, s, s, s, s, s)}
+    for kernel, scalars in head.items():
+        yield kernel, (v.copy(), v, v.copy(), v.copy(), *scalars, s, v, v.copy(), s, s, True, s)
+    yield nn_soft_update, (v.copy(), v, s, s)
+    yield nn_all_finite, (v, s)
+
+
+@pytest.mark.skipif(not hasattr(nn_bias_relu, "overloads"), reason="needs compiled kernels")
+def test_float32_kernels_infer_no_float64():
+    """Numba's type inference of every float32 kernel has no float64 variable: a literal
+    such as ``0 if v < 0 else v`` would unify float32 with int to float64 and silently run
+    the rest of the kernel in float64."""
+    from numba import njit, typeof
+
+    for kernel, args in float32_calls():
+        fresh = njit(error_model="numpy")(kernel.py_func)  # cached code has no annotations
+        fresh(*args)
+        typemap = fresh.overloads[tuple(typeof(a) for a in args)].type_annotation.typemap
+        wide = {name: str(t) for name, t in typemap.items() if "float64" in str(t)}
+        assert not wide, (kernel.__name__, wide)
