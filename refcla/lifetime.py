@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["LifetimeTracker", "lifetime_swap"]
+__all__ = ["LifetimeTracker", "lifetime_swap", "lifetime_write"]
 
 
 @njit(cache=True)
@@ -44,22 +44,23 @@ def lifetime_swap(birth, swaps, a, b):
         swaps[j] = s
 
 
-class _Column:
-    """A growable int64 column (amortised O(1) append)."""
+@njit(cache=True)
+def lifetime_write(birth, swaps, records, count, address, step):
+    """Record the experience overwritten at ``address`` (if any) and stamp the new one.
 
-    def __init__(self) -> None:
-        self.data = np.empty(64, dtype=np.int64)
-        self.n = 0
-
-    def append(self, value: int) -> None:
-        if self.n == self.data.shape[0]:
-            self.data = np.concatenate([self.data, np.empty_like(self.data)])
-        self.data[self.n] = value
-        self.n += 1
-
-    def view(self) -> np.ndarray:
-        out = self.data[: self.n].copy()
-        return out
+    ``records`` is a (4, capacity) int64 table of (lifetime, birth, overwrite step, swap
+    count) columns with ``count[0]`` rows used; the caller guarantees a free column.
+    """
+    old = birth[address]
+    if old >= 0:
+        n = count[0]
+        records[0, n] = step - old
+        records[1, n] = old
+        records[2, n] = step
+        records[3, n] = swaps[address]
+        count[0] = n + 1
+    birth[address] = step
+    swaps[address] = 0
 
 
 class LifetimeTracker:
@@ -81,22 +82,18 @@ class LifetimeTracker:
         self.birth = np.full(self.capacity, -1, dtype=np.int64)
         #: Number of swaps the experience in each slot took part in.
         self.swaps = np.zeros(self.capacity, dtype=np.int64)
-        self._lifetimes = _Column()
-        self._births = _Column()
-        self._overwrites = _Column()
-        self._swap_counts = _Column()
+        # Records: rows lifetime, birth, overwrite step, swap count; doubled when full.
+        self._records = np.zeros((4, 64), dtype=np.int64)
+        self._count = np.zeros(1, dtype=np.int64)
 
     def on_write(self, address: int, step: int) -> None:
         """Record the lifetime ``step - birth`` of the experience at ``address`` (if any),
         then stamp the new experience written there at ``step``."""
-        old = int(self.birth[address])
-        if old >= 0:
-            self._lifetimes.append(step - old)
-            self._births.append(old)
-            self._overwrites.append(step)
-            self._swap_counts.append(int(self.swaps[address]))
-        self.birth[address] = step
-        self.swaps[address] = 0
+        if self._count[0] == self._records.shape[1]:
+            grown = np.zeros((4, 2 * self._records.shape[1]), dtype=np.int64)
+            grown[:, : self._records.shape[1]] = self._records
+            self._records = grown
+        lifetime_write(self.birth, self.swaps, self._records, self._count, address, step)
 
     def on_swap(self, a: np.ndarray, b: np.ndarray) -> None:
         """Exchange the metadata of the ordered address pairs ``(a[k], b[k])`` in order, and
@@ -109,26 +106,25 @@ class LifetimeTracker:
     @property
     def n_records(self) -> int:
         """Number of overwritten experiences recorded so far."""
-        return self._lifetimes.n
+        return int(self._count[0])
 
     def lifetimes(self) -> np.ndarray:
         """Lifetimes (steps from write to overwrite) of the overwritten experiences."""
-        return self._lifetimes.view()
+        return self._records[0, : self.n_records].copy()
 
     def births(self) -> np.ndarray:
         """Birth steps of the overwritten experiences."""
-        return self._births.view()
+        return self._records[1, : self.n_records].copy()
 
     def overwrite_steps(self) -> np.ndarray:
         """Steps at which the recorded experiences were overwritten."""
-        return self._overwrites.view()
+        return self._records[2, : self.n_records].copy()
 
     def swap_counts(self) -> np.ndarray:
         """Number of swaps each overwritten experience took part in."""
-        return self._swap_counts.view()
+        return self._records[3, : self.n_records].copy()
 
     @property
     def nbytes(self) -> int:
-        """Bytes allocated by the per-slot arrays and the record columns."""
-        cols = (self._lifetimes, self._births, self._overwrites, self._swap_counts)
-        return int(self.birth.nbytes + self.swaps.nbytes + sum(c.data.nbytes for c in cols))
+        """Bytes allocated by the per-slot arrays and the record table."""
+        return int(self.birth.nbytes + self.swaps.nbytes + self._records.nbytes + 8)

@@ -73,7 +73,15 @@ from refcla.sumtree import (
     tree_swap,
 )
 
-__all__ = ["Batch", "BetaSchedule", "PrioritizedReplay", "replay_sample", "replay_update"]
+__all__ = [
+    "Batch",
+    "BetaSchedule",
+    "PrioritizedReplay",
+    "replay_sample",
+    "replay_swap_rows",
+    "replay_update",
+    "replay_write",
+]
 
 # Error codes returned by the kernels (0 means success).
 _OK = 0
@@ -196,6 +204,41 @@ def replay_update(sums, mins, size, p, max_p, alpha, eps, m_max, n_filled, indic
         nodes[k] = node
     tree_fix_paths(sums, mins, size, nodes)
     max_p[0] = top
+    return 0
+
+
+@njit(cache=True)
+def replay_write(
+    obs, act, rew, next_obs, done, p, sums, mins, size, max_p, alpha, limit, address, o, a, r, o2, d
+):
+    """Store one transition at ``address`` with the maximal priority (Alg. 1 l. 11).
+
+    Checks first that every value is finite in the storage dtype (``|x| <= limit``, its
+    largest finite value) and returns 1, 2, 3 or 4 (obs, act, rew, next_obs) without
+    writing anything otherwise; returns 0 after the write. The new transition gets
+    p = ``max_p[0]``, the historical maximum, and the leaf p**α.
+    """
+    for i in range(o.shape[0]):
+        if not abs(o[i]) <= limit:  # also catches NaN
+            return 1
+    for i in range(a.shape[0]):
+        if not abs(a[i]) <= limit:
+            return 2
+    if not abs(r) <= limit:
+        return 3
+    for i in range(o2.shape[0]):
+        if not abs(o2[i]) <= limit:
+            return 4
+    for i in range(o.shape[0]):
+        obs[address, i] = o[i]
+        next_obs[address, i] = o2[i]
+    for i in range(a.shape[0]):
+        act[address, i] = a[i]
+    rew[address] = r
+    done[address] = d
+    top = max_p[0]
+    p[address] = top
+    tree_set_one(sums, mins, size, address, top**alpha)
     return 0
 
 
@@ -405,6 +448,23 @@ class PrioritizedReplay:
         # Fixed leading arguments of the kernels (the same array objects as above).
         self._sample_args = (self._sums, self._mins, self._tsize)
         self._store = (self._obs, self._act, self._rew, self._next_obs, self._done)
+        self._limit = float(np.finfo(dt).max)
+        self._obs_shape = (self.obs_dim,)
+        self._act_shape = (self.act_dim,)
+        self._write_args = (
+            self._obs,
+            self._act,
+            self._rew,
+            self._next_obs,
+            self._done,
+            self._p,
+            self._sums,
+            self._mins,
+            self._tsize,
+            self._max_p,
+            self.alpha,
+            self._limit,
+        )
         self._update_args = (
             self._sums,
             self._mins,
@@ -460,53 +520,70 @@ class PrioritizedReplay:
         return None
 
     # ------------------------------------------------------------------ writing
-    def _vector(self, x: object, dim: int, name: str) -> np.ndarray:
-        arr = np.asarray(x)
-        if arr.dtype.kind not in "iuf":
-            raise TypeError(f"{name} must hold real numbers, got dtype {arr.dtype}")
-        if arr.shape != (dim,):
-            raise ValueError(f"{name} must have shape ({dim},), got {arr.shape}")
-        with np.errstate(over="ignore", invalid="ignore"):
-            out = arr.astype(self.dtype)
-        if not np.isfinite(out).all():
-            raise ValueError(f"{name} must be finite (in {self.dtype}), got {arr}")
-        return out
+    def _check_add(
+        self, obs: object, act: object, rew: object, next_obs: object, done: object
+    ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]:
+        """Full validation of ``add``'s arguments (the slow path); raises on error.
 
-    def add(self, obs: object, act: object, rew: object, next_obs: object, done: object) -> int:
-        """Store one transition at κ with the historical max priority; return its address.
-
-        Alg. 1 l. 11: p_t = max_{i<t} p_i, with p_1 = 1. ``obs``/``next_obs`` have shape
-        (obs_dim,), ``act`` (act_dim,), ``rew`` is a finite real scalar and ``done`` a bool
-        (or 0/1). On any error nothing is stored.
+        Finiteness in the storage dtype is checked by the write kernel.
         """
-        o = self._vector(obs, self.obs_dim, "obs")
-        a = self._vector(act, self.act_dim, "act")
-        o2 = self._vector(next_obs, self.obs_dim, "next_obs")
+        out = []
+        for x, dim, name in ((obs, self.obs_dim, "obs"), (act, self.act_dim, "act")) + (
+            (next_obs, self.obs_dim, "next_obs"),
+        ):
+            arr = np.asarray(x)
+            if arr.dtype.kind not in "iuf":
+                raise TypeError(f"{name} must hold real numbers, got dtype {arr.dtype}")
+            if arr.shape != (dim,):
+                raise ValueError(f"{name} must have shape ({dim},), got {arr.shape}")
+            out.append(arr)
         r = np.asarray(rew)
         if r.dtype.kind not in "iuf":
             raise TypeError(f"rew must be a real number, got dtype {r.dtype}")
         if r.size != 1 or r.ndim > 1:
             raise ValueError(f"rew must be a scalar, got shape {r.shape}")
-        with np.errstate(over="ignore", invalid="ignore"):
-            r = r.astype(self.dtype).reshape(())
-        if not np.isfinite(r):
-            raise ValueError(f"rew must be finite (in {self.dtype}), got {rew!r}")
-        if isinstance(done, bool | np.bool_):
-            d = bool(done)
-        elif _is_int(done) and done in (0, 1):
+        try:
+            r = float(r.reshape(()))
+        except OverflowError as exc:
+            raise ValueError(f"rew must be finite, got {rew!r}") from exc
+        if isinstance(done, bool | np.bool_) or (_is_int(done) and done in (0, 1)):
             d = bool(done)
         else:
             raise TypeError(f"done must be a bool (or 0/1), got {done!r}")
+        return out[0], out[1], r, out[2], d
 
+    def add(self, obs: object, act: object, rew: object, next_obs: object, done: object) -> int:
+        """Store one transition at κ with the historical max priority; return its address.
+
+        Alg. 1 l. 11: p_t = max_{i<t} p_i, with p_1 = 1. ``obs``/``next_obs`` have shape
+        (obs_dim,), ``act`` (act_dim,), ``rew`` is a real scalar and ``done`` a bool (or
+        0/1); every value must be finite in the storage dtype (``|x|`` at most its
+        largest finite value). On any error nothing is stored.
+        """
+        o = obs if type(obs) is np.ndarray else np.asarray(obs)
+        a = act if type(act) is np.ndarray else np.asarray(act)
+        o2 = next_obs if type(next_obs) is np.ndarray else np.asarray(next_obs)
+        r, d = rew, done
+        # Fast path for arrays of the right shape, a float reward and a bool flag.
+        if (
+            o.shape != self._obs_shape
+            or o2.shape != self._obs_shape
+            or a.shape != self._act_shape
+            or o.dtype.kind not in "iuf"
+            or o2.dtype.kind not in "iuf"
+            or a.dtype.kind not in "iuf"
+            or type(r) is not float
+            or type(d) is not bool
+        ):
+            o, a, r, o2, d = self._check_add(obs, act, rew, next_obs, done)
         addr = self.write_pointer
-        self._obs[addr] = o
-        self._act[addr] = a
-        self._rew[addr] = r
-        self._next_obs[addr] = o2
-        self._done[addr] = d
-        top = float(self._max_p[0])
-        self._p[addr] = top  # Alg. 1 l. 11: maximal priority
-        tree_set_one(self._sums, self._mins, self._tsize, addr, top**self.alpha)
+        code = replay_write(*self._write_args, addr, o, a, r, o2, d)
+        if code != _OK:
+            name = ("obs", "act", "rew", "next_obs")[code - 1]
+            raise ValueError(
+                f"{name} must be finite in {self.dtype} (|x| <= {self._limit:.6g}), got {name}="
+                f"{(obs, act, rew, next_obs)[code - 1]!r}"
+            )
         if self.lifetime is not None:
             self.lifetime.on_write(addr, self._steps)
         self._steps += 1
@@ -516,7 +593,7 @@ class PrioritizedReplay:
             self._wp = self._size % self._capacity
         else:
             self._wp = (addr + 1) % self._capacity
-        return int(addr)
+        return addr
 
     # ------------------------------------------------------------------ sampling
     def _check_beta(self, beta: object) -> float:

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from refcla.lifetime import LifetimeTracker, lifetime_swap
+from refcla.lifetime import LifetimeTracker, lifetime_swap, lifetime_write
 from refcla.replay import PrioritizedReplay
 
 pytestmark = pytest.mark.kernel
@@ -89,3 +89,26 @@ def test_tracker_validates_capacity():
         LifetimeTracker(0)
     with pytest.raises(TypeError, match="capacity"):
         LifetimeTracker(1.5)
+
+
+@given(
+    n=st.integers(1, 10),
+    writes=st.lists(st.integers(0, 9), max_size=40),
+)
+def test_lifetime_write_compiled_equals_uncompiled(n, writes):
+    states = []
+    for f in (lifetime_write, py(lifetime_write)):
+        birth = np.full(n, -1, np.int64)
+        swaps = np.arange(n, dtype=np.int64)
+        rec = np.zeros((4, 64), np.int64)
+        count = np.zeros(1, np.int64)
+        for step, addr in enumerate(writes):
+            f(birth, swaps, rec, count, addr % n, step)
+        states.append((birth, swaps, rec, count))
+    for x, y in zip(*states, strict=True):
+        assert np.array_equal(x, y)
+    t = LifetimeTracker(n)
+    for step, addr in enumerate(writes):
+        t.on_write(addr % n, step)
+    assert np.array_equal(t.birth, states[0][0])
+    assert t.n_records == states[0][3][0] == len(writes) - len({a % n for a in writes})

@@ -16,6 +16,7 @@ from refcla.replay import (
     replay_sample,
     replay_swap_rows,
     replay_update,
+    replay_write,
 )
 from refcla.sumtree import tree_size
 
@@ -191,6 +192,44 @@ def test_replay_swap_rows_compiled_equals_uncompiled_and_model(state, pairs):
         perm[i], perm[j] = perm[j], perm[i]
     for x, orig in zip(runs[0], list(store) + [p], strict=True):
         assert np.array_equal(x, orig[perm])
+
+
+@pytest.mark.kernel
+@given(
+    state=buffer_state(),
+    data=st.data(),
+    dtype=st.sampled_from([np.float64, np.float32]),
+    alpha=st.sampled_from([0.0, 0.6, 1.0]),
+)
+def test_replay_write_compiled_equals_uncompiled(state, data, dtype, alpha):
+    n, size, sums, mins, masses, store = state
+    addr = data.draw(st.integers(0, n - 1))
+    special = st.sampled_from([np.nan, np.inf, -np.inf, 3.5e38, -1e39])
+    vals = st.one_of(st.floats(-1e3, 1e3), st.floats(-1e39, 1e39), special)
+    o = np.array(data.draw(st.lists(vals, min_size=3, max_size=3)))
+    a = np.array(data.draw(st.lists(vals, min_size=2, max_size=2)))
+    o2 = np.array(data.draw(st.lists(vals, min_size=3, max_size=3)))
+    r = data.draw(vals)
+    d = data.draw(st.booleans())
+    limit = float(np.finfo(dtype).max)
+    runs = []
+    for f in (replay_write, py(replay_write)):
+        arrays = [x.astype(dtype) if x.dtype.kind == "f" else x.copy() for x in store]
+        p, s, m, top = masses.copy(), sums.copy(), mins.copy(), np.array([2.5])
+        code = f(*arrays, p, s, m, size, top, alpha, limit, addr, o, a, r, o2, d)
+        runs.append([code, *arrays, p, s, m])
+    for x, y in zip(*runs, strict=True):
+        assert np.array_equal(x, y)
+    code = runs[0][0]
+    values = [o, a, np.array([r]), o2]
+    bad = [not np.all(np.abs(v) <= limit) for v in values]
+    if any(bad):
+        assert code == 1 + bad.index(True)
+        assert np.array_equal(runs[0][-2], sums)  # nothing written
+    else:
+        assert code == 0
+        assert runs[0][6][addr] == 2.5 and runs[0][7][size + addr] == 2.5**alpha
+        assert np.array_equal(runs[0][1][addr], o.astype(dtype)) and runs[0][5][addr] == d
 
 
 # --------------------------------------------------------------------------- semantics
