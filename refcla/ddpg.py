@@ -55,9 +55,11 @@ Divergence
 ----------
 :meth:`DDPG.update` checks the TD errors, both losses and both gradients before they are
 applied and raises :class:`NonFiniteError` (a ``FloatingPointError``) naming the first
-non-finite quantity. The agent is then left exactly as it was before the call (with
-``critic_for_actor="updated"`` the critic step is undone from a snapshot).
-:meth:`DDPG.check_finite` checks every parameter and optimiser state.
+non-finite quantity. The agent is then left exactly as it was before the call, with one
+exception: with ``critic_for_actor="updated"`` the actor gradient can only be computed after
+the critic step, so when it is the non-finite quantity the critic step stays applied and the
+exception's ``partial`` is True. :meth:`DDPG.check_finite` checks every parameter and
+optimiser state.
 
 Defaults follow the paper (Sec. III-A): critic lr :math:`10^{-3}`, actor lr :math:`10^{-4}`,
 :math:`\gamma = 0.99`, :math:`\tau = 10^{-2}`, hidden layers 400 and 300, Adamax. The critic
@@ -529,8 +531,10 @@ class DDPG:
         ``.next_obs (K, obs_dim)`` and ``.done (K,)`` (termination flags); ``weights``
         ``(K,)`` are the IS weights (finite, >= 0). Returns the signed TD errors
         :math:`\\delta_i = y_i - Q(s_i, a_i)` before the update, as a new array. Raises
-        :class:`NonFiniteError`, leaving the agent unchanged, if a TD error, loss or gradient
-        is not finite. Inputs of another dtype are converted to the agent's dtype first.
+        :class:`NonFiniteError` if a TD error, loss or gradient is not finite, before anything
+        changed (except, with ``critic_for_actor="updated"``, a non-finite actor gradient:
+        the critic step is then applied and ``NonFiniteError.partial`` is True). Inputs of
+        another dtype are converted to the agent's dtype first.
         """
         for field in ("obs", "act", "rew", "next_obs", "done"):
             if not hasattr(batch, field):
@@ -553,7 +557,7 @@ class DDPG:
 
     def _fail(self, what: str, partial: bool = False) -> None:
         state = (
-            "the critic step of this update had been applied"
+            "the critic step of this update (and the critic's soft update) had been applied"
             if partial
             else "the agent is unchanged"
         )
@@ -626,7 +630,6 @@ class DDPG:
             copt._step(self._critic.params, g_critic, self._critic_target.params, tau)
             g_actor = self._actor_gradient(buf, obs, shared=False)
             if not (np.isfinite(self.last_actor_loss) and nn_all_finite(g_actor, self._big)):
-                self.updates += 1
                 self._fail("actor gradient", partial=True)
         # Alg. 1 l. 20 applied, with l. 23 (theta^mu, fixing the paper's typo) fused.
         aopt._step(self._actor.params, g_actor, self._actor_target.params, tau)

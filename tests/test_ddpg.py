@@ -494,6 +494,7 @@ def test_non_finite_actor_gradient(monkeypatch):
             # the critic step had been applied; the exception says so
             assert info.value.partial and "had been applied" in str(info.value)
             assert not np.array_equal(after["critic"], before["critic"])
+        assert "DDPG update 1;" in str(info.value) and agent.updates == 0
 
 
 def test_check_finite_names_the_network():
