@@ -220,3 +220,17 @@ def test_observation_layouts_match_gymnasium_docs():
     theirs.reset(seed=0)
     assert theirs.unwrapped.observation_structure == {"qpos": 2, "qvel": 2}
     assert [v.size for v in ours.reset().observation.values()] == [2, 2]
+
+
+@pytest.mark.parametrize("name", list(GYM_IDS))
+def test_adapter_spaces_match_gymnasium(name):
+    adapter = envs.GymnasiumAdapter.make(name, seed=0)
+    theirs = make_gym(name, "v4")
+    assert adapter.observation_space.shape == theirs.observation_space.shape
+    assert adapter.action_space.shape == theirs.action_space.shape
+    np.testing.assert_array_equal(adapter.action_space.low, theirs.action_space.low)
+    np.testing.assert_array_equal(adapter.action_space.high, theirs.action_space.high)
+    assert adapter.action_space.dtype == np.float64
+    obs, _ = adapter.reset(seed=1)
+    assert adapter.observation_space.contains(obs)
+    assert adapter.action_space.contains(np.zeros(1))
