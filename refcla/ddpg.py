@@ -782,6 +782,11 @@ class DDPG:
         self._critic_opt.load_state_dict(opt_states["critic"])
         self.updates = int(updates)
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_update_buf"] = state["_td_buf"] = state["_act_tape"] = None  # scratch only
+        return state
+
     def __repr__(self) -> str:
         c = self._config
         return (

@@ -700,6 +700,14 @@ class MLP:
         """A new :class:`Tape` with room for ``capacity`` rows."""
         return Tape(self, capacity)
 
+    def __reduce__(self):
+        # Pickle the flat vector only; the per-layer views are rebuilt on load (pickling
+        # them would copy each view separately and break the sharing).
+        return (
+            _rebuild_mlp,
+            (self._sizes, self._activations, self._side_dim, self._side_layer, self._params),
+        )
+
     def __repr__(self) -> str:
         side = f", side_dim={self._side_dim}, side_layer={self._side_layer}"
         return (
@@ -929,6 +937,10 @@ class MLP:
                 g = g_prev
             elif l == 0 and wrt_input:
                 np.matmul(g, self._w_main[0].T, out=tape.gx[:n])
+
+
+def _rebuild_mlp(sizes, activations, side_dim, side_layer, params) -> MLP:
+    return MLP.from_params(sizes, activations, params, side_dim=side_dim, side_layer=side_layer)
 
 
 # --------------------------------------------------------------------------------------------

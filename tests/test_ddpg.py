@@ -378,6 +378,21 @@ def test_resume_is_bit_identical(tmp_path, mode, dtype):
     states_equal(a.state_dict(), b_agent.state_dict())
 
 
+def test_pickled_agent_continues_identically():
+    import pickle
+
+    rng = np.random.default_rng(5)
+    a = DDPG(4, 1, 1.0, np.random.default_rng(0), hidden=(6, 5))
+    batches = [make_batch(rng, 8, 4, 1, 1.0) for _ in range(4)]
+    a.update(batches[0], np.ones(8))
+    b = pickle.loads(pickle.dumps(a))
+    for net in (b.actor, b.critic, b.actor_target, b.critic_target):  # views rebuilt
+        assert all(np.shares_memory(w, net.params) for w in net._w_main + net._b)
+    for batch in batches[1:]:
+        np.testing.assert_array_equal(a.update(batch, np.ones(8)), b.update(batch, np.ones(8)))
+    states_equal(a.state_dict(), b.state_dict())
+
+
 def test_foreign_states_are_rejected_and_change_nothing():
     a = DDPG(5, 2, 1.5, np.random.default_rng(0), hidden=(9, 7))
     other = DDPG(5, 2, 1.5, np.random.default_rng(1), hidden=(9, 8))
