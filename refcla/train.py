@@ -223,7 +223,12 @@ def load_checkpoint(path: str | os.PathLike) -> dict:
         raise CheckpointError(f"{path} is truncated ({len(data)} bytes)")
     if hashlib.sha256(body).digest() != digest:
         raise CheckpointError(f"{path} is corrupted (sha256 mismatch)")
-    return pickle.loads(body)
+    try:
+        return pickle.loads(body)
+    except (AttributeError, ImportError, ModuleNotFoundError, pickle.UnpicklingError) as exc:
+        raise CheckpointError(
+            f"{path} was written by an incompatible refcla version ({exc})"
+        ) from exc
 
 
 @dataclass
@@ -231,6 +236,54 @@ class _Log:
     episodes: list = field(default_factory=list)  # (episode, step, return, length)
     evals: list = field(default_factory=list)  # (step, mean, min, max)
     fig4: list = field(default_factory=list)
+
+
+class _CsvLogs:
+    """episodes.csv and eval.csv, written row by row so a long run can be watched.
+
+    On resume the files are rewritten from the checkpoint's log first, so they never
+    hold rows from after the checkpoint.
+    """
+
+    def __init__(self, out_dir: Path, log: _Log) -> None:
+        self._files = []
+        self._episodes = self._open(
+            out_dir / "episodes.csv", ["episode", "step", "return", "length"]
+        )
+        self._evals = self._open(
+            out_dir / "eval.csv", ["step", "mean_return", "min_return", "max_return"]
+        )
+        for row in log.episodes:
+            self.episode(row, flush=False)
+        for row in log.evals:
+            self.evaluation(row, flush=False)
+        self._flush()
+
+    def _open(self, path: Path, header: list[str]):
+        fh = open(path, "w", newline="")  # closed in close()
+        self._files.append(fh)
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        return writer
+
+    def _flush(self) -> None:
+        for fh in self._files:
+            fh.flush()
+
+    def episode(self, row: tuple, flush: bool = True) -> None:
+        ep, step, ret, length = row
+        self._episodes.writerow([ep, step, repr(float(ret)), length])
+        if flush:
+            self._flush()
+
+    def evaluation(self, row: tuple, flush: bool = True) -> None:
+        self._evals.writerow([row[0], *(repr(float(x)) for x in row[1:])])
+        if flush:
+            self._flush()
+
+    def close(self) -> None:
+        for fh in self._files:
+            fh.close()
 
 
 class Trainer:
@@ -378,6 +431,7 @@ class Trainer:
         if out_dir is not None:
             out_dir.mkdir(parents=True, exist_ok=True)
             (out_dir / "config.json").write_text(json.dumps(c.to_dict(), indent=2) + "\n")
+        logs = _CsvLogs(out_dir, self.log) if out_dir is not None else None
         bar = None
         if progress:
             from tqdm import tqdm
@@ -390,9 +444,13 @@ class Trainer:
                 ret, length = self._run_episode(c.steps)
                 self.episode += 1
                 self.log.episodes.append((self.episode, self.t, ret, length))
+                if logs is not None:
+                    logs.episode(self.log.episodes[-1])
                 if self.t >= self.next_eval or self.t >= c.steps:
                     r = self.evaluate()
                     self.log.evals.append((self.t, float(np.mean(r)), min(r), max(r)))
+                    if logs is not None:
+                        logs.evaluation(self.log.evals[-1])
                     while self.next_eval <= self.t:
                         self.next_eval += c.eval_every
                 if bar is not None:
@@ -411,6 +469,8 @@ class Trainer:
         finally:
             if bar is not None:
                 bar.close()
+            if logs is not None:
+                logs.close()
         self.wall = time.perf_counter() - start
         summary = self.summary()
         if out_dir is not None:
@@ -451,17 +511,7 @@ class Trainer:
         }
 
     def write_results(self, out_dir: Path, summary: dict) -> None:
-        """Write episodes.csv, eval.csv, lifetimes.npz and summary.json."""
-        with open(out_dir / "episodes.csv", "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["episode", "step", "return", "length"])
-            for ep, step, ret, length in self.log.episodes:
-                w.writerow([ep, step, repr(float(ret)), length])
-        with open(out_dir / "eval.csv", "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["step", "mean_return", "min_return", "max_return"])
-            for row in self.log.evals:
-                w.writerow([row[0], *(repr(float(x)) for x in row[1:])])
+        """Write lifetimes.npz and summary.json (the CSV logs are written as the run goes)."""
         np.savez_compressed(out_dir / "lifetimes.npz", **self.lifetime_arrays())
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
 
