@@ -18,10 +18,10 @@ import refcla.nn as nn_mod
 from refcla.ddpg import DDPG, NonFiniteError
 from refcla.nn import MLP
 
-H = 1e-6
-TOL = 1e-6
-FLOOR = 1e-3
-KINK = 1e-4
+H = 1e-5  # finite-difference step
+TOL = 1e-6  # relative error bound
+FLOOR = 1e-3  # gradients below FLOOR * max(1, |loss|) are compared relative to that floor
+KINK = 1e-3  # ReLU pre-activations closer to 0 than this are rejected
 
 
 # -- plain NumPy reference -------------------------------------------------------------------
@@ -124,7 +124,8 @@ def assert_fd(loss, array, analytic, coords):
         array.flat[i] = old
         num = (fp - fm) / (2 * H)
         a = analytic.flat[i]
-        err = abs(num - a) / max(abs(num), abs(a), FLOOR)
+        # the quotient's own rounding error is about eps * |loss| / H, hence the floor
+        err = abs(num - a) / max(abs(num), abs(a), FLOOR * max(1.0, abs(fp)))
         assert err < TOL, (i, num, a, err)
 
 

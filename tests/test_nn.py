@@ -21,10 +21,10 @@ from refcla.nn import (
     soft_update,
 )
 
-H = 1e-6  # finite-difference step
+H = 1e-5  # finite-difference step
 TOL = 1e-6  # relative error bound
-FLOOR = 1e-3  # |gradient| below which the error is taken relative to FLOOR
-KINK = 1e-4  # ReLU pre-activations closer to 0 than this are rejected (FD would cross the kink)
+FLOOR = 1e-3  # gradients below FLOOR * max(1, |loss|) are compared relative to that floor
+KINK = 1e-3  # ReLU pre-activations closer to 0 than this are rejected (FD would cross the kink)
 
 
 # -- plain NumPy reference -------------------------------------------------------------------
@@ -80,7 +80,8 @@ def relu_margin(net, x, side):
 
 
 def assert_fd(loss, array, analytic, coords):
-    """Central differences of ``loss()`` w.r.t. ``array.flat[coords]`` vs ``analytic``."""
+    """Central differences of ``loss()`` w.r.t. ``array.flat[coords]`` vs ``analytic``:
+    relative error below TOL, relative to max(|g|, FLOOR * max(1, |loss|))."""
     for i in coords:
         old = array.flat[i]
         array.flat[i] = old + H
@@ -90,7 +91,8 @@ def assert_fd(loss, array, analytic, coords):
         array.flat[i] = old
         num = (fp - fm) / (2 * H)
         a = analytic.flat[i]
-        err = abs(num - a) / max(abs(num), abs(a), FLOOR)
+        # the quotient's own rounding error is about eps * |loss| / H, hence the floor
+        err = abs(num - a) / max(abs(num), abs(a), FLOOR * max(1.0, abs(fp)))
         assert err < TOL, (i, num, a, err)
 
 
