@@ -316,8 +316,10 @@ class BetaSchedule:
 
     def __init__(self, start: float = 0.4, increment: float = 6.666e-6, end: float = 1.0) -> None:
         for name, v in (("start", start), ("increment", increment), ("end", end)):
-            if not _is_real(v) or not math.isfinite(v):
-                raise TypeError(f"{name} must be a finite real number, got {v!r}")
+            if not _is_real(v):
+                raise TypeError(f"{name} must be a real number, got {type(v).__name__}")
+            if not math.isfinite(v):
+                raise ValueError(f"{name} must be finite, got {v!r}")
         if not 0.0 <= start <= 1.0:
             raise ValueError(f"start must lie in [0, 1], got {start}")
         if not start <= end <= 1.0:

@@ -618,7 +618,7 @@ def test_beta_schedule_starts_increments_per_batch_and_caps():
         (dict(end=1.5), ValueError, "end"),
         (dict(start=0.6, end=0.5), ValueError, "end"),
         (dict(increment=-1e-6), ValueError, "increment"),
-        (dict(increment=float("nan")), TypeError, "increment"),
+        (dict(increment=float("nan")), ValueError, "increment"),
         (dict(start="0.4"), TypeError, "start"),
     ],
 )
