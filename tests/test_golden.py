@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -78,8 +79,17 @@ def test_refcla_passes_every_shipped_case():
     assert len(report.results) == sum(_doc(p)["numberOfTests"] for p in SHIPPED)
 
 
+SLOW = os.environ.get("REFCLA_GOLDEN_SLOW") == "1"
+_SLOW_UNITS = {p.stem for p in SHIPPED if _doc(p).get("slow")}
+
+
 def test_regenerating_gives_byte_identical_files(tmp_path):
-    generate(tmp_path)
+    # The slow (end-to-end) file is regenerated only with REFCLA_GOLDEN_SLOW=1; otherwise
+    # the shipped copy stands in for it, so that the manifest can be compared too.
+    units = [u for u in GENERATORS if SLOW or u not in _SLOW_UNITS]
+    for u in set(GENERATORS) - set(units):
+        shutil.copy(data_dir() / f"{u}.json", tmp_path / f"{u}.json")
+    generate(tmp_path, units)
     installed = library_versions()
     for path in [*SHIPPED, data_dir() / "MANIFEST.json"]:
         new = tmp_path / path.name
@@ -89,6 +99,14 @@ def test_regenerating_gives_byte_identical_files(tmp_path):
         assert new.read_bytes() == path.read_bytes(), f"{path.name} differs from a regeneration"
     extra = {p.name for p in tmp_path.iterdir()} - {p.name for p in data_dir().iterdir()}
     assert not extra
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not SLOW, reason="set REFCLA_GOLDEN_SLOW=1 (and OPENBLAS_NUM_THREADS=1)")
+def test_end_to_end_regression():
+    report = verify(units=sorted(_SLOW_UNITS), include_slow=True)
+    assert report.ok, report.format_table()
+    assert report.counts()["pass"] == len(report.results) >= 1
 
 
 # --------------------------------------------------------------------------- adapters

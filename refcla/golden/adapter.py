@@ -98,22 +98,48 @@ METHODS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
     ),
     "memory": (
         "memory",
-        ("record_words", "capacity", "n_segments", "scheme"),
-        ("extra_words", "total_words", "total_bytes"),
+        ("task", "scheme", "capacity", "n_segments", "phi"),
+        (
+            "record_words",
+            "pointer_words",
+            "list_words",
+            "boundary_words",
+            "extra_words",
+            "total_words",
+            "total_bytes",
+            "total_kb",
+            "equal_memory_capacity",
+            "memory_transitions",
+            "inferences",
+            "sorted_elements",
+        ),
     ),
     "mlp": (
         "networks",
-        ("weights", "biases", "activations", "x", "grad_out"),
-        ("y", "grad_x", "grad_weights", "grad_biases"),
+        ("weights", "biases", "activations", "side_dim", "side_layer", "x", "side", "grad_out"),
+        ("y", "grad_x", "grad_side", "grad_weights", "grad_biases"),
     ),
     "optimizer_step": (
         "optimizers",
-        ("kind", "lr", "params", "grads", "state", "steps"),
-        ("params", "state"),
+        ("kind", "lr", "beta1", "beta2", "eps", "weight_decay", "decay_mask", "params", "grads"),
+        ("params", "m", "second"),
     ),
-    "ddpg_update": ("ddpg", ("config", "weights", "batch", "is_weights"), ("td_errors", "weights")),
-    "env_rollout": ("envs", ("task", "reset_draws", "actions"), ("observations", "rewards")),
-    "end_to_end": ("end_to_end", ("config",), ("episode_returns", "lifetime_histogram")),
+    "ou_noise": ("noise", ("theta", "sigma", "dt", "mu", "normals"), ("x",)),
+    "ddpg_update": (
+        "ddpg",
+        ("config", "params", "batch", "is_weights"),
+        ("td_errors", "actor", "critic", "actor_target", "critic_target"),
+    ),
+    "env_rollout": (
+        "envs",
+        ("task", "qpos_draws", "qvel_draws", "actions"),
+        ("initial_observation", "observations", "rewards", "discounts", "n_steps"),
+    ),
+    "end_to_end": (
+        "end_to_end",
+        ("config", "histogram_edges"),
+        ("episode_returns", "episode_lengths", "updates", "lifetime_histogram", "weights_sha256"),
+    ),
 }
 
 
@@ -191,6 +217,7 @@ class ExecClient(Client):
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
         self._next_id = 1
+        self._eof = False
 
     def _read(self) -> None:
         assert self.proc.stdout is not None
@@ -200,6 +227,8 @@ class ExecClient(Client):
 
     def call(self, method: str, inputs: dict) -> dict:
         """Send one request line and wait for its response line."""
+        if self._eof:
+            raise AdapterError(f"{self.name!r} exited (code {self.proc.poll()}) earlier in the run")
         rid = self._next_id
         self._next_id += 1
         request = {"id": rid, "method": method, "inputs": encode(inputs)}
@@ -215,6 +244,7 @@ class ExecClient(Client):
             except queue.Empty as exc:
                 raise AdapterError(f"{self.name!r}: no response in {self.timeout:g} s") from exc
             if line is None:
+                self._eof = True
                 raise AdapterError(f"{self.name!r} exited (code {self.proc.poll()}) mid-run")
             if line.strip():
                 break

@@ -29,6 +29,13 @@ GENERATORS: dict[str, str] = {
     "classification_swap": "refcla.golden.cases.cla_cases:build_classification_swap",
     "worked_example": "refcla.golden.cases.cla_cases:build_worked_example",
     "lifetimes": "refcla.golden.cases.cla_cases:build_lifetimes",
+    "memory": "refcla.golden.cases.nn_cases:build_memory",
+    "networks": "refcla.golden.cases.nn_cases:build_networks",
+    "optimizers": "refcla.golden.cases.nn_cases:build_optimizers",
+    "noise": "refcla.golden.cases.nn_cases:build_noise",
+    "ddpg": "refcla.golden.cases.nn_cases:build_ddpg",
+    "envs": "refcla.golden.cases.env_cases:build_envs",
+    "end_to_end": "refcla.golden.cases.env_cases:build_end_to_end",
 }
 
 

@@ -334,3 +334,278 @@ class RefclaAdapter:
             "birth": tracker.birth.copy(),
             "swaps": tracker.swaps.copy(),
         }
+
+    # ------------------------------------------------------------------ memory
+    def memory(self, task: str, scheme: str, capacity: int, n_segments: int, phi: float) -> dict:
+        """Eq. (10) and Table I in double-precision words (8 bytes; 1 KB = 1000 B).
+
+        ``task`` fixes the record size W = 2 obs_dim + act_dim + 1 words (10 for
+        ``inverted_pendulum``, 24 for ``inverted_double_pendulum``). For ``per+cla``,
+        N_Extra = S·ceil(log2 N)/64 (pointers) + N (lists) + S (boundaries); the other
+        schemes count records only.
+
+        Returns ``record_words``, ``pointer_words``, ``list_words``, ``boundary_words``,
+        ``extra_words``, ``total_words``, ``total_bytes``, ``total_kb``,
+        ``equal_memory_capacity`` (the PER M of equal memory, nearest record, halves up),
+        ``memory_transitions`` (N + N_Extra / W), ``inferences`` ((1 + φ)N for per+cla)
+        and ``sorted_elements`` (φN for per+cla).
+        """
+        from refcla.memory import memory_report
+
+        rep = memory_report(
+            task=task,
+            scheme=scheme,
+            capacity=int(capacity),
+            n_segments=int(n_segments),
+            phi=float(phi),
+        )["paper"]
+        extra = rep["extra_words"]
+        table = rep["table_I"]
+        return {
+            "record_words": int(rep["record_words"]),
+            "pointer_words": float(extra["pointers"]),
+            "list_words": float(extra["lists"]),
+            "boundary_words": float(extra["boundaries"]),
+            "extra_words": float(extra["total"]),
+            "total_words": float(rep["total_words"]),
+            "total_bytes": float(rep["total_bytes"]),
+            "total_kb": float(rep["total_kb"]),
+            "equal_memory_capacity": int(rep["per_equal_memory_capacity"]),
+            "memory_transitions": float(table["memory_transitions"]),
+            "inferences": int(table["inferences"]),
+            "sorted_elements": int(table["sorted_elements"]),
+        }
+
+    # ------------------------------------------------------------------ networks
+    def mlp(
+        self,
+        weights: list,
+        biases: list,
+        activations: list,
+        side_dim: int,
+        side_layer: int,
+        x: Any,
+        side: Any,
+        grad_out: Any,
+    ) -> dict:
+        """Forward and backward pass of an MLP with given weights.
+
+        Layer l computes ``z = [h, s] W_l + b_l`` (``s`` the side input, only at
+        ``side_layer``; its rows are the last ``side_dim`` rows of ``W_l``), then
+        ``h = act(z)`` with ``relu`` (derivative 0 at 0), ``tanh`` or ``identity``.
+        ``W_l`` has shape ``(fan_in, width)``. ``grad_out`` is ∂loss/∂output.
+
+        Returns ``y`` (the output), ``grad_x`` (∂loss/∂x), ``grad_side`` (∂loss/∂s, e.g.
+        ∂Q/∂a of a critic; shape (n, 0) without side input), ``grad_weights`` and
+        ``grad_biases`` (lists, one per layer).
+        """
+        from refcla.nn import MLP
+
+        pairs = [
+            (np.asarray(w, dtype=np.float64), _f64(b)) for w, b in zip(weights, biases, strict=True)
+        ]
+        net = MLP.from_weights(
+            pairs,
+            list(activations),
+            side_dim=int(side_dim),
+            side_layer=int(side_layer),
+            dtype=np.float64,
+        )
+        xx = np.ascontiguousarray(x, dtype=np.float64)
+        ss = np.ascontiguousarray(side, dtype=np.float64) if int(side_dim) else None
+        tape = net.tape(xx.shape[0])
+        y = np.array(net.forward(xx, ss, tape))
+        g = net.backward(
+            tape,
+            np.ascontiguousarray(grad_out, dtype=np.float64),
+            params=True,
+            wrt_input=True,
+            wrt_side=bool(int(side_dim)),
+        )
+        grad = np.array(g[0])
+        gw, gb = [], []
+        for name, offset, shape in net.layout():
+            block = grad[offset : offset + int(np.prod(shape))].reshape(shape)
+            (gw if name.startswith("W") else gb).append(block.copy())
+        n = xx.shape[0]
+        return {
+            "y": y,
+            "grad_x": np.array(g[1]),
+            "grad_side": np.array(g[2]) if int(side_dim) else np.zeros((n, 0)),
+            "grad_weights": gw,
+            "grad_biases": gb,
+        }
+
+    def optimizer_step(
+        self,
+        kind: str,
+        lr: float,
+        beta1: float,
+        beta2: float,
+        eps: float,
+        weight_decay: float,
+        decay_mask: Any,
+        params: Any,
+        grads: Any,
+    ) -> dict:
+        """Consecutive optimiser steps t = 1, 2, … from zero moments.
+
+        ``kind`` ``"adamax"`` (Kingma & Ba Alg. 2, ε added to u) or ``"adam"`` (Alg. 1);
+        the gradient of step t is ``grads[t-1] + weight_decay * decay_mask * θ``.
+
+        Returns ``params`` (after each step, one row per step) and the final moments
+        ``m`` and ``second`` (u for Adamax, v for Adam).
+        """
+        from refcla.nn import Adam, Adamax
+
+        cls = {"adamax": Adamax, "adam": Adam}[kind]
+        theta = _f64(params).copy()
+        opt = cls(
+            theta.size,
+            float(lr),
+            beta1=float(beta1),
+            beta2=float(beta2),
+            eps=float(eps),
+            weight_decay=float(weight_decay),
+            decay_mask=_f64(decay_mask),
+        )
+        rows = []
+        for g in np.asarray(grads, dtype=np.float64):
+            opt.step(theta, np.ascontiguousarray(g))
+            rows.append(theta.copy())
+        state = opt.state_dict()
+        second = state["u"] if kind == "adamax" else state["v"]
+        return {"params": np.array(rows), "m": state["m"], "second": second}
+
+    def ou_noise(self, theta: float, sigma: float, dt: float, mu: Any, normals: Any) -> dict:
+        """Ornstein–Uhlenbeck steps from x_0 = μ: ``x += θ(μ - x)dt + σ√dt · z``.
+
+        ``normals`` has one row of standard normals per step. Returns ``x`` (one row
+        per step).
+        """
+        from refcla.noise import OrnsteinUhlenbeck
+
+        z = np.asarray(normals, dtype=np.float64)
+        proc = OrnsteinUhlenbeck(
+            z.shape[1], theta=float(theta), sigma=float(sigma), dt=float(dt), mu=_f64(mu)
+        )
+        return {"x": np.array([proc.step(row) for row in z])}
+
+    # ------------------------------------------------------------------ DDPG
+    def ddpg_update(self, config: dict, params: dict, batch: dict, is_weights: Any) -> dict:
+        """One DDPG update (Alg. 1 l. 19–23) from given parameters, batch and IS weights.
+
+        ``config``: ``obs_dim``, ``act_dim``, ``action_bound``, ``hidden``, ``actor_lr``,
+        ``critic_lr``, ``gamma``, ``tau``, ``critic_weight_decay``, ``action_layer``,
+        ``optimizer``. ``params``: flat vectors ``actor``, ``critic``, ``actor_target``,
+        ``critic_target`` (each network's layers in order, W_l in C order then b_l; the
+        critic's action rows are the last rows of the W of ``action_layer``). ``batch``:
+        ``obs``, ``act``, ``rew``, ``next_obs``, ``done`` (1 = termination). The actor is
+        ``bound · tanh`` over ReLU layers; the critic ReLU with a linear output.
+
+        Steps: δ = r + γ(1-d)Q'(s', μ'(s')) - Q(s, a); a critic step on
+        (1/K)Σ w δ²; an actor step on -(1/K)ΣQ(s, μ(s)) with the updated critic; soft
+        target updates θ' ← τθ + (1-τ)θ'. Returns ``td_errors`` (signed, before the
+        update) and the four new flat vectors.
+        """
+        from refcla.ddpg import DDPG
+
+        c = dict(config)
+        agent = DDPG.from_parameters(
+            int(c["obs_dim"]),
+            int(c["act_dim"]),
+            float(c["action_bound"]),
+            actor=_f64(params["actor"]),
+            critic=_f64(params["critic"]),
+            actor_target=_f64(params["actor_target"]),
+            critic_target=_f64(params["critic_target"]),
+            hidden=tuple(int(h) for h in _i64(c["hidden"])),
+            actor_lr=float(c["actor_lr"]),
+            critic_lr=float(c["critic_lr"]),
+            gamma=float(c["gamma"]),
+            tau=float(c["tau"]),
+            critic_weight_decay=float(c["critic_weight_decay"]),
+            action_layer=int(c["action_layer"]),
+            optimizer=str(c["optimizer"]),
+        )
+
+        class _B:
+            obs = np.asarray(batch["obs"], dtype=np.float64)
+            act = np.asarray(batch["act"], dtype=np.float64)
+            rew = _f64(batch["rew"])
+            next_obs = np.asarray(batch["next_obs"], dtype=np.float64)
+            done = np.asarray(batch["done"], dtype=np.bool_).reshape(-1)
+
+        td = agent.update(_B, _f64(is_weights))
+        out = {"td_errors": np.asarray(td, dtype=np.float64)}
+        out.update(agent.get_parameters())
+        return out
+
+    # ------------------------------------------------------------------ environments
+    def env_rollout(self, task: str, qpos_draws: Any, qvel_draws: Any, actions: Any) -> dict:
+        """Reset from raw draws, then step with the given actions until the episode ends.
+
+        The initial state is ``qpos = qpos0 + (-c + 2c·u)`` (u the ``qpos_draws``, c the
+        task's reset noise) and ``qvel`` the same uniform map of ``qvel_draws``
+        (inverted_pendulum) or ``0.1 · z`` of standard normals (inverted_double_pendulum),
+        as in Gym's ``reset_model``. Stops early at a termination.
+
+        Returns ``initial_observation``, one row per step of ``observations``, and
+        ``rewards``, ``discounts`` (0 at a termination, else 1) and ``n_steps``.
+        """
+        from refcla import envs
+
+        env = envs.load(task, seed=0, flat_observation=True)
+        ts = env.reset_from_draws(_f64(qpos_draws), _f64(qvel_draws))
+        first = np.array(envs.flat_obs(ts))
+        obs, rew, disc = [], [], []
+        for a in np.asarray(actions, dtype=np.float64):
+            ts = env.step(a)
+            obs.append(np.array(envs.flat_obs(ts)))
+            rew.append(float(ts.reward))
+            disc.append(float(ts.discount))
+            if ts.last():
+                break
+        return {
+            "initial_observation": first,
+            "observations": np.array(obs).reshape(len(obs), first.size),
+            "rewards": np.array(rew),
+            "discounts": np.array(disc),
+            "n_steps": len(obs),
+        }
+
+    # ------------------------------------------------------------------ end to end
+    def end_to_end(self, config: dict, histogram_edges: Any) -> dict:
+        """A whole training run through ``refcla.train`` (refcla's own regression only).
+
+        ``config`` holds ``refcla.train.TrainConfig`` fields. Returns the
+        ``episode_returns`` and ``episode_lengths`` of the training episodes, ``updates``,
+        the ``lifetime_histogram`` (counts of overwritten experiences' lifetimes per
+        ``[edges[k], edges[k+1])``, the last bin open) and ``weights_sha256``, the sha256 of
+        the final actor, critic, actor target and critic target parameters (float64,
+        little-endian, in that order).
+        """
+        import hashlib
+
+        from refcla.train import TrainConfig, Trainer
+
+        fields = {k: (tuple(int(h) for h in v) if k == "hidden" else v) for k, v in config.items()}
+        fields = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in fields.items()}
+        trainer = Trainer(TrainConfig.from_dict(fields))
+        trainer.run(None)
+        episodes = trainer.log.episodes
+        lifetimes = trainer.replay.lifetime.lifetimes()
+        edges = _i64(histogram_edges)
+        idx = np.searchsorted(edges, lifetimes, side="right") - 1
+        hist = np.bincount(idx[idx >= 0], minlength=edges.size)[: edges.size]
+        params = trainer.agent.get_parameters()
+        digest = hashlib.sha256()
+        for name in ("actor", "critic", "actor_target", "critic_target"):
+            digest.update(np.ascontiguousarray(params[name], dtype="<f8").tobytes())
+        return {
+            "episode_returns": np.array([e[2] for e in episodes], dtype=np.float64),
+            "episode_lengths": np.array([e[3] for e in episodes], dtype=np.int64),
+            "updates": int(trainer.n_updates),
+            "lifetime_histogram": hist.astype(np.int64),
+            "weights_sha256": digest.hexdigest(),
+        }
