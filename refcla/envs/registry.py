@@ -27,7 +27,6 @@ import types
 from typing import Any
 
 import numpy as np
-from dm_control.suite import cartpole
 
 from refcla.envs.environment import Environment, PendulumEnvironment, _check_int
 from refcla.envs.inverted_double_pendulum import InvertedDoublePendulum
@@ -113,10 +112,12 @@ _PENDULUM_TASKS = {
     "inverted_double_pendulum": InvertedDoublePendulum,
 }
 _PENDULUM_OPTIONS = ("terminal_reward", "observation", "flat_observation", "max_steps")
+# Suite constructor per name; dm_control.suite is imported only when one is loaded
+# (importing it loads every suite domain, about 0.4 s).
 _SUITE_TASKS = {
-    "cartpole:balance": cartpole.balance,
-    "cartpole:balance_sparse": cartpole.balance_sparse,
-    "cartpole:two_poles": cartpole.two_poles,
+    "cartpole:balance": "balance",
+    "cartpole:balance_sparse": "balance_sparse",
+    "cartpole:two_poles": "two_poles",
 }
 _SUITE_OPTIONS = ("flat_observation", "max_steps")
 
@@ -197,7 +198,9 @@ def load(name: str, seed: int | np.random.Generator | None = None, **options: An
         random = int(seed.integers(2**32))
     else:
         random = None if seed is None else int(seed)
-    stock = _SUITE_TASKS[name](random=random)
+    from dm_control.suite import cartpole
+
+    stock = getattr(cartpole, _SUITE_TASKS[name])(random=random)
     return Environment(
         stock.physics,
         stock.task,
