@@ -18,8 +18,9 @@ For each dtype (float64, float32) and each ``critic_for_actor`` mode:
 The benchmark first records the matrix products one update really performs and checks
 that they are exactly the needed list (nothing redundant, such as a critic weight gradient
 in the actor step). Variants alternate within each repeat; figures are medians over
-repeats. Also: microseconds per ``td_errors`` over 669 and 10,000 transitions and per
-``act`` of one observation.
+repeats (the best repeat is reported too: the machine may be shared, and the load average
+before and after is recorded). Also: microseconds per ``td_errors`` over 669 and 10,000
+transitions and per ``act`` of one observation.
 
 Usage::
 
@@ -175,10 +176,13 @@ def bench_update(dtype, mode, repeats, n):
     fl_blas = flops([p for p in products if p[3] != "kernel"])
     gflops = [fl_blas / t / 1e3 for t in t_ref]
     eff = [fl / tu / 1e3 / g for tu, g in zip(t_upd, gflops, strict=True)]
+    best = min(range(repeats), key=lambda i: t_upd[i])
     return {
         "dtype": np.dtype(dtype).name,
         "critic_for_actor": mode,
         "update_us": statistics.median(t_upd),
+        "update_us_best": t_upd[best],
+        "efficiency_of_best": eff[best],
         "matmul_us": statistics.median(t_ref),
         "matmul_gflops": statistics.median(gflops),
         "flops_per_update": fl,
@@ -219,28 +223,33 @@ def main() -> None:
     repeats = args.repeats or (3 if args.quick else 11)
     n = args.updates or (20 if args.quick else 200)
 
+    load_before = os.getloadavg()
     rows = [
         bench_update(dtype, mode, repeats, n)
         for dtype in (np.float64, np.float32)
         for mode in ("updated", "pre_update")
     ]
     inference = [bench_inference(dtype, repeats) for dtype in (np.float64, np.float32)]
+    load_after = os.getloadavg()
 
     print(
         f"DDPG update, IDP shapes (obs {OBS}, act {ACT}, hidden {HIDDEN}, K={K}); "
         f"median of {repeats} x {n} updates; "
-        f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}"
+        f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}; 1-min load average "
+        f"{load_before[0]:.2f} before, {load_after[0]:.2f} after ({os.cpu_count()} CPUs)"
     )
     print(
         f"{'dtype':9s}{'critic_for_actor':>18s}{'update us':>11s}{'matmul us':>11s}"
-        f"{'GFLOP/s':>9s}{'MFLOP':>8s}{'effic.':>8s}{'other us':>10s}"
+        f"{'GFLOP/s':>9s}{'MFLOP':>8s}{'effic.':>8s}{'other us':>10s}{'best us':>9s}"
+        f"{'(effic.)':>9s}"
     )
     for r in rows:
         print(
             f"{r['dtype']:9s}{r['critic_for_actor']:>18s}{r['update_us']:11.0f}"
             f"{r['matmul_us']:11.0f}{r['matmul_gflops']:9.1f}"
             f"{r['flops_per_update'] / 1e6:8.1f}{100 * r['efficiency']:7.1f}%"
-            f"{r['other_us']:10.0f}"
+            f"{r['other_us']:10.0f}{r['update_us_best']:9.0f}"
+            f"{100 * r['efficiency_of_best']:8.1f}%"
         )
     print()
     print(f"{'dtype':9s}{'td_errors 669 us':>18s}{'td_errors 10k us':>18s}{'act(1 obs) us':>15s}")
@@ -256,6 +265,9 @@ def main() -> None:
         "repeats": repeats,
         "updates_per_repeat": n,
         "openblas_num_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
+        "load_average_before": load_before,
+        "load_average_after": load_after,
+        "cpu_count": os.cpu_count(),
         "rows": rows,
         "inference": inference,
         "versions": {"python": platform.python_version(), "numpy": np.__version__},
