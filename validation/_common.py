@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import warnings
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -116,16 +117,18 @@ def bootstrap_ci(
     x = np.asarray(samples, dtype=np.float64)
     if x.ndim == 1:
         x = x[:, None]
-    mean = np.nanmean(x, axis=0)
-    n = x.shape[0]
-    if n < 2:
-        return mean, mean.copy(), mean.copy()
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, n, size=(n_boot, n))
-    boots = np.nanmean(x[idx], axis=1)  # (n_boot, n_points)
-    alpha = (1.0 - level) / 2.0
-    low = np.nanquantile(boots, alpha, axis=0)
-    high = np.nanquantile(boots, 1.0 - alpha, axis=0)
+    with warnings.catch_warnings():  # an all-NaN column (or resample) gives NaN, silently
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(x, axis=0)
+        n = x.shape[0]
+        if n < 2:
+            return mean, mean.copy(), mean.copy()
+        rng = np.random.default_rng(seed)
+        idx = rng.integers(0, n, size=(n_boot, n))
+        boots = np.nanmean(x[idx], axis=1)  # (n_boot, n_points)
+        alpha = (1.0 - level) / 2.0
+        low = np.nanquantile(boots, alpha, axis=0)
+        high = np.nanquantile(boots, 1.0 - alpha, axis=0)
     return mean, low, high
 
 
