@@ -8,12 +8,14 @@ never load NumPy, Numba or MuJoCo.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
 from refcla import __version__
 
 TASKS = ("inverted_pendulum", "inverted_double_pendulum")
+ALL_TASKS = TASKS + ("cartpole:balance", "cartpole:balance_sparse", "cartpole:two_poles")
 SCHEMES = ("uniform", "per", "per+cla", "per+smallest")
 
 
@@ -84,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("train", help="train DDPG with a replay scheme (Algorithm 1)")
-    p.add_argument("--task", choices=TASKS, default=None, help="default: inverted_pendulum")
+    p.add_argument("--task", choices=ALL_TASKS, default=None, help="default: inverted_pendulum")
     p.add_argument("--scheme", choices=SCHEMES, default=None, help="default: per+cla")
     p.add_argument("--capacity", type=int, default=None, help="buffer size N (task default)")
     p.add_argument("--steps", type=int, default=None, help="environment steps (default 50000)")
@@ -115,6 +117,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``refcla`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    # refcla never renders: keep dm_control from probing for a display on import.
+    os.environ.setdefault("MUJOCO_GL", "disable")
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 0

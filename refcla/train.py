@@ -172,6 +172,8 @@ class TrainConfig:
         return cls(**d)
 
 
+_PENDULUM_TASKS = ("inverted_pendulum", "inverted_double_pendulum")
+
 #: Default buffer size per task when ``capacity`` is not given.
 DEFAULT_CAPACITY = {"inverted_pendulum": 1_000, "inverted_double_pendulum": 669}
 
@@ -304,10 +306,11 @@ class Trainer:
         seeds = np.random.SeedSequence(c.seed).spawn(6)
         env_seed, eval_seed, init_ss, noise_ss, sample_ss, warm_ss = seeds
         # Alg. 1 l. 1–2: networks and their targets.
-        self.env = envs.load(c.task, seed=_int_seed(env_seed), terminal_reward=c.terminal_reward)
-        self.eval_env = envs.load(
-            c.task, seed=_int_seed(eval_seed), terminal_reward=c.terminal_reward
-        )
+        env_options = {"flat_observation": True}
+        if c.task in _PENDULUM_TASKS:
+            env_options["terminal_reward"] = c.terminal_reward
+        self.env = envs.load(c.task, seed=_int_seed(env_seed), **env_options)
+        self.eval_env = envs.load(c.task, seed=_int_seed(eval_seed), **env_options)
         self.agent = DDPG(
             self.spec.obs_dim,
             self.spec.act_dim,
@@ -487,10 +490,13 @@ class Trainer:
         if len(returns) >= 100:
             window = np.convolve(returns, np.ones(100) / 100.0, mode="valid")
             best = float(window.max())
-            hit = np.nonzero(window >= self.spec.solved_threshold)[0]
-            solved = int(steps[hit[0] + 99]) if len(hit) else None
+            if self.spec.solved_threshold is not None:
+                hit = np.nonzero(window >= self.spec.solved_threshold)[0]
+                solved = int(steps[hit[0] + 99]) if len(hit) else None
         target = EVAL_TARGET.get(self.config.task, self.spec.solved_threshold)
-        first_hit = next((e[0] for e in self.log.evals if e[1] >= target), None)
+        first_hit = None
+        if target is not None:
+            first_hit = next((e[0] for e in self.log.evals if e[1] >= target), None)
         return {
             "task": self.config.task,
             "scheme": self.config.scheme,

@@ -9,6 +9,9 @@ Set ``REFCLA_DERANDOMIZE=1`` for a fixed example database-free run.
 
 import os
 
+# No rendering in tests: keeps dm_control from probing for a display (GLFW warning).
+os.environ.setdefault("MUJOCO_GL", "disable")
+
 from hypothesis import HealthCheck, settings
 
 _common = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
