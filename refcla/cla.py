@@ -191,13 +191,13 @@ def classify(value, lb):
     and is never chosen.
     """
     S = lb.shape[0]
-    if S <= 32:
-        # Scan down from the top: PER samples mostly large TD errors, and for C >= 1
-        # Eq. (9) gives the top segments most of the ranks, so the scan is short.
-        s = S - 1
-        while s > 0 and lb[s] > value:
-            s -= 1
-        return s
+    if S <= 64:
+        # Count the boundaries <= value (lb is sorted, so that is the index + 1): a
+        # branch-free loop the compiler vectorises, faster than a search for small S.
+        c = 0
+        for k in range(S):
+            c += lb[k] <= value
+        return c - 1 if c > 0 else 0
     # Many segments: branch-free bisection, keeping lb[base] <= value (or base = 0).
     base = 0
     n = S

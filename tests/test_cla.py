@@ -93,7 +93,7 @@ def test_frozen_and_fresh_lengths_round_half_up():
 
 
 @given(
-    lb=st.lists(td_values, min_size=1, max_size=80).map(sorted),  # both search paths
+    lb=st.lists(td_values, min_size=1, max_size=100).map(sorted),  # both search paths
     values=st.lists(td_values, min_size=1, max_size=20),
 )
 def test_classify_is_the_largest_boundary_below(lb, values):
@@ -113,8 +113,8 @@ def test_classify_edges():
     assert cla.classify(4.999, lb) == 2
     assert cla.classify(5.0, lb) == 3
     assert cla.classify(1e300, lb) == 3  # the top empty segment (LB = inf) neither
-    many = np.repeat(lb, 10)  # S = 50 takes the bisection path: same rule
-    assert [cla.classify(v, many) for v in (0.5, 1.0, 2.0, 5.0, 1e300)] == [0, 9, 29, 39, 39]
+    many = np.repeat(lb, 20)  # S = 100 takes the bisection path: same rule
+    assert [cla.classify(v, many) for v in (0.5, 1.0, 2.0, 5.0, 1e300)] == [0, 19, 59, 79, 79]
 
 
 # --------------------------------------------------------------------------- Alg. 2
