@@ -407,3 +407,28 @@ def test_cli_verify_generate_and_check(tmp_path, capsys):
     assert "FAILED" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         parser.parse_args(["golden", "check"])
+
+
+# --------------------------------------------------------------------------- docs
+
+
+def _python_blocks(path: Path) -> list[str]:
+    text = path.read_text(encoding="utf-8")
+    return [b.split("```", 1)[0] for b in text.split("```python\n")[1:]]
+
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "cross-check.md"
+
+
+def test_the_walkthrough_adapter_is_short_and_passes(tmp_path, monkeypatch):
+    adapter_src, responder_src = _python_blocks(DOC)[:2]
+    assert len(adapter_src.strip().splitlines()) < 50
+    (tmp_path / "myport.py").write_text(adapter_src)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    report = check_adapter(adapter="myport:MyPort", units=["sumtree", "sampling", "beta"])
+    assert report.ok and report.counts()["skip"] == 0, report.format_table()
+    (tmp_path / "responder.py").write_text(responder_src)
+    report = check_adapter(
+        exec_cmd=f"{sys.executable} {tmp_path / 'responder.py'}", units=["beta", "sumtree"]
+    )
+    assert report.unit_status() == {"beta": "pass", "sumtree": "skip"}

@@ -443,11 +443,11 @@ def run_cases(
     report = Report(adapter=client.name)
     start = time.perf_counter()
     for case in cases:
-        if case.slow and not include_slow:
-            report.results.append(Result(case, "skip", "slow case: run with --slow"))
-            continue
         if case.refcla_only and not include_refcla_only:
             report.results.append(Result(case, "skip", "refcla's own regression case"))
+            continue
+        if case.slow and not include_slow:
+            report.results.append(Result(case, "skip", "slow case: run with --slow"))
             continue
         try:
             outputs = client.call(case.method, _copy_inputs(case.inputs))

@@ -45,6 +45,22 @@ def _actions(
     return np.array(out)
 
 
+def _tolerance(inputs: dict) -> dict:
+    """rtol 1e-6 and atol = max(1e-8, 1000 x the largest observation change that a 1-ulp
+    change of the first reset draw causes): a chaotic trajectory gets a looser bound."""
+    from refcla.golden.adapters.refcla_adapter import RefclaAdapter
+
+    adapter = RefclaAdapter()
+    base = adapter.env_rollout(**inputs)
+    draws = np.array(inputs["qpos_draws"], dtype=np.float64)
+    draws[0] = np.nextafter(draws[0], 1.0)
+    moved = adapter.env_rollout(**{**inputs, "qpos_draws": draws})
+    n = min(base["n_steps"], moved["n_steps"])
+    diff = np.abs(base["observations"][:n] - moved["observations"][:n])
+    dev = float(np.max(diff, initial=0.0))
+    return {"rtol": 1e-6, "atol": float(max(1e-8, 1e3 * dev))}
+
+
 def build_envs() -> CaseFile:
     """Reset from given draws, then up to 200 steps with given actions."""
     f = CaseFile(
@@ -57,7 +73,9 @@ def build_envs() -> CaseFile:
             "the double one), then step with the given actions (frame skip and physics as "
             "Gym's v2-v4 tasks; observation layout v4) until the episode terminates or the "
             "actions run out. Physics is deterministic, but another MuJoCo build or "
-            "integrator order shifts the trajectories: rtol 1e-6, atol 1e-8."
+            "integrator order shifts the trajectories: rtol 1e-6 and atol = max(1e-8, 1000 "
+            "times the largest change that a 1-ulp change of the first reset draw causes), "
+            "so a chaotic trajectory gets a looser bound."
         ),
         notes={
             "InvertedPendulum": "Observation (x, theta, x', theta'), reward 1 while alive.",
@@ -74,35 +92,34 @@ def build_envs() -> CaseFile:
     )
     d = Draws(0x5EED000B)
     g = f.group("env_rollout")
-    tol = {"rtol": 1e-6, "atol": 1e-8}
     ip, idp = "inverted_pendulum", "inverted_double_pendulum"
     u, v = d.uniforms(2), d.uniforms(2)
     g.add(
         "inverted pendulum kept up for 200 steps",
         ["InvertedPendulum", "Full200Steps", "UniformVelocityNoise"],
-        {"task": ip, "qpos_draws": u, "qvel_draws": v, "actions": _actions(ip, u, v, d)},
-        **tol,
+        (inp := {"task": ip, "qpos_draws": u, "qvel_draws": v, "actions": _actions(ip, u, v, d)}),
+        **_tolerance(inp),
     )
     u, v = d.uniforms(2), d.uniforms(2)
     g.add(
         "inverted pendulum pushed at +3 until it falls",
         ["InvertedPendulum", "Termination", "ActionClip", "UniformVelocityNoise"],
-        {"task": ip, "qpos_draws": u, "qvel_draws": v, "actions": np.full((200, 1), 3.0)},
-        **tol,
+        (inp := {"task": ip, "qpos_draws": u, "qvel_draws": v, "actions": np.full((200, 1), 3.0)}),
+        **_tolerance(inp),
     )
     u, v = d.uniforms(3), d.normals(3)
     g.add(
         "inverted double pendulum under feedback until it falls",
         ["InvertedDoublePendulum", "Termination", "NormalVelocityNoise"],
-        {"task": idp, "qpos_draws": u, "qvel_draws": v, "actions": _actions(idp, u, v, d)},
-        **tol,
+        (inp := {"task": idp, "qpos_draws": u, "qvel_draws": v, "actions": _actions(idp, u, v, d)}),
+        **_tolerance(inp),
     )
     u, v = d.uniforms(3), d.normals(3)
     g.add(
         "inverted double pendulum with zero force",
         ["InvertedDoublePendulum", "Termination", "NormalVelocityNoise"],
-        {"task": idp, "qpos_draws": u, "qvel_draws": v, "actions": np.zeros((200, 1))},
-        **tol,
+        (inp := {"task": idp, "qpos_draws": u, "qvel_draws": v, "actions": np.zeros((200, 1))}),
+        **_tolerance(inp),
     )
     return f
 
