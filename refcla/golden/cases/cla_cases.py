@@ -456,7 +456,7 @@ def build_worked_example() -> CaseFile:
         "step 1 (kappa 0): e8 skips frozen e0 and swaps with e4; e1 is frozen. "
         "step 2 (kappa 1): e3 is its own partner; e7's segment {2} is frozen. "
         "step 3 (kappa 2): e8 (now at 4) swaps with e11 at 1; the second sample drew e11 at 1, "
-        "which has moved to 4, and swaps on with e4 at 6",
+        "which has moved to 4, and swaps on with e6 at 6",
         [
             "WorkedExample",
             "FrozenSkip",
