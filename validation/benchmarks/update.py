@@ -18,9 +18,11 @@ For each dtype (float64, float32) and each ``critic_for_actor`` mode:
 The benchmark first records the matrix products one update really performs and checks
 that they are exactly the needed list (nothing redundant, such as a critic weight gradient
 in the actor step). Variants alternate within each repeat; figures are medians over
-repeats (the best repeat is reported too: the machine may be shared, and the load average
-before and after is recorded). Also: microseconds per ``td_errors`` over 669 and 10,000
-transitions and per ``act`` of one observation.
+repeats (the best repeat is reported too). Every figure is given in thread CPU time
+(``time.thread_time_ns``: with ``OPENBLAS_NUM_THREADS=1`` all the work runs on the calling
+thread, so CPU time excludes the time other processes hold the core on a shared machine)
+and in wall-clock time; the load average before and after is recorded. Also: microseconds
+per ``td_errors`` over 669 and 10,000 transitions and per ``act`` of one observation.
 
 Usage::
 
@@ -141,11 +143,31 @@ def make_batch(rng, k, dtype):
     )
 
 
-def per_call_us(fn, n) -> float:
-    t0 = time.perf_counter()
+def per_call_us(fn, n) -> tuple[float, float]:
+    """Mean (wall, thread CPU) microseconds per call over ``n`` calls."""
+    w0, c0 = time.perf_counter_ns(), time.thread_time_ns()
     for _ in range(n):
         fn()
-    return (time.perf_counter() - t0) / n * 1e6
+    c1, w1 = time.thread_time_ns(), time.perf_counter_ns()
+    return (w1 - w0) / n / 1e3, (c1 - c0) / n / 1e3
+
+
+def summarise(t_upd, t_ref, fl, fl_blas):
+    """Medians over repeats of one clock's per-repeat figures (and the best repeat)."""
+    gflops = [fl_blas / t / 1e3 for t in t_ref]
+    eff = [fl / tu / 1e3 / g for tu, g in zip(t_upd, gflops, strict=True)]
+    best = min(range(len(t_upd)), key=lambda i: t_upd[i])
+    return {
+        "update_us": statistics.median(t_upd),
+        "matmul_us": statistics.median(t_ref),
+        "matmul_gflops": statistics.median(gflops),
+        "efficiency": statistics.median(eff),
+        "other_us": statistics.median(tu - tr for tu, tr in zip(t_upd, t_ref, strict=True)),
+        "update_us_best": t_upd[best],
+        "efficiency_of_best": eff[best],
+        "repeats_update_us": t_upd,
+        "repeats_matmul_us": t_ref,
+    }
 
 
 def bench_update(dtype, mode, repeats, n):
@@ -168,49 +190,44 @@ def bench_update(dtype, mode, repeats, n):
     for _ in range(max(3, n // 10)):
         upd()
         ref()
-    t_upd, t_ref = [], []
-    for _ in range(repeats):
-        t_upd.append(per_call_us(upd, n))
-        t_ref.append(per_call_us(ref, n))
+    runs = {"wall": ([], []), "cpu": ([], [])}
+    for _ in range(repeats):  # alternate: both see the same machine load
+        for which, fn in ((0, upd), (1, ref)):
+            wall, cpu = per_call_us(fn, n)
+            runs["wall"][which].append(wall)
+            runs["cpu"][which].append(cpu)
     fl = flops(products)
     fl_blas = flops([p for p in products if p[3] != "kernel"])
-    gflops = [fl_blas / t / 1e3 for t in t_ref]
-    eff = [fl / tu / 1e3 / g for tu, g in zip(t_upd, gflops, strict=True)]
-    best = min(range(repeats), key=lambda i: t_upd[i])
-    return {
+    out = {
         "dtype": np.dtype(dtype).name,
         "critic_for_actor": mode,
-        "update_us": statistics.median(t_upd),
-        "update_us_best": t_upd[best],
-        "efficiency_of_best": eff[best],
-        "matmul_us": statistics.median(t_ref),
-        "matmul_gflops": statistics.median(gflops),
         "flops_per_update": fl,
         "blas_flops_per_update": fl_blas,
-        "efficiency": statistics.median(eff),
-        "other_us": statistics.median(tu - tr for tu, tr in zip(t_upd, t_ref, strict=True)),
-        "repeats_update_us": t_upd,
-        "repeats_matmul_us": t_ref,
     }
+    for clock, (t_upd, t_ref) in runs.items():
+        out[clock] = summarise(t_upd, t_ref, fl, fl_blas)
+    return out
 
 
 def bench_inference(dtype, repeats):
     rng = np.random.default_rng(2)
     agent = DDPG(OBS, ACT, 1.0, np.random.default_rng(1), hidden=HIDDEN, dtype=dtype)
     out = {"dtype": np.dtype(dtype).name}
+    needed_per_row = 3 * flops([(1, OBS, HIDDEN[0], "NN"), (1, HIDDEN[0], HIDDEN[1], "NN")])
     for n_tr, calls in ((669, 20), (10_000, 3)):
         b = make_batch(rng, n_tr, dtype)
         args = (b.obs, b.act, b.rew, b.next_obs, b.done)
         agent.td_errors(*args)
         ts = [per_call_us(lambda a=args: agent.td_errors(*a), calls) for _ in range(repeats)]
-        out[f"td_errors_{n_tr}_us"] = statistics.median(ts)
-        needed = flops([(n_tr, OBS, HIDDEN[0], "NN"), (n_tr, HIDDEN[0], HIDDEN[1], "NN")]) * 3
-        out[f"td_errors_{n_tr}_gflops"] = needed / statistics.median(ts) / 1e3
+        for i, clock in enumerate(("wall", "cpu")):
+            t = statistics.median(x[i] for x in ts)
+            out[f"td_errors_{n_tr}_us_{clock}"] = t
+            out[f"td_errors_{n_tr}_gflops_{clock}"] = n_tr * needed_per_row / t / 1e3
     obs = rng.standard_normal(OBS).astype(dtype)
     agent.act(obs)
-    out["act_one_us"] = statistics.median(
-        per_call_us(lambda: agent.act(obs), 2000) for _ in range(repeats)
-    )
+    ts = [per_call_us(lambda: agent.act(obs), 2000) for _ in range(repeats)]
+    for i, clock in enumerate(("wall", "cpu")):
+        out[f"act_one_us_{clock}"] = statistics.median(x[i] for x in ts)
     return out
 
 
@@ -238,26 +255,33 @@ def main() -> None:
         f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}; 1-min load average "
         f"{load_before[0]:.2f} before, {load_after[0]:.2f} after ({os.cpu_count()} CPUs)"
     )
-    print(
-        f"{'dtype':9s}{'critic_for_actor':>18s}{'update us':>11s}{'matmul us':>11s}"
-        f"{'GFLOP/s':>9s}{'MFLOP':>8s}{'effic.':>8s}{'other us':>10s}{'best us':>9s}"
-        f"{'(effic.)':>9s}"
-    )
-    for r in rows:
+    for clock, label in (("cpu", "thread CPU time"), ("wall", "wall-clock time")):
+        print(f"\n{label}:")
         print(
-            f"{r['dtype']:9s}{r['critic_for_actor']:>18s}{r['update_us']:11.0f}"
-            f"{r['matmul_us']:11.0f}{r['matmul_gflops']:9.1f}"
-            f"{r['flops_per_update'] / 1e6:8.1f}{100 * r['efficiency']:7.1f}%"
-            f"{r['other_us']:10.0f}{r['update_us_best']:9.0f}"
-            f"{100 * r['efficiency_of_best']:8.1f}%"
+            f"{'dtype':9s}{'critic_for_actor':>18s}{'update us':>11s}{'matmul us':>11s}"
+            f"{'GFLOP/s':>9s}{'MFLOP':>8s}{'effic.':>8s}{'other us':>10s}{'best us':>9s}"
+            f"{'(effic.)':>9s}"
         )
+        for row in rows:
+            r = row[clock]
+            print(
+                f"{row['dtype']:9s}{row['critic_for_actor']:>18s}{r['update_us']:11.0f}"
+                f"{r['matmul_us']:11.0f}{r['matmul_gflops']:9.1f}"
+                f"{row['flops_per_update'] / 1e6:8.1f}{100 * r['efficiency']:7.1f}%"
+                f"{r['other_us']:10.0f}{r['update_us_best']:9.0f}"
+                f"{100 * r['efficiency_of_best']:8.1f}%"
+            )
     print()
-    print(f"{'dtype':9s}{'td_errors 669 us':>18s}{'td_errors 10k us':>18s}{'act(1 obs) us':>15s}")
+    print(
+        f"{'dtype':9s}{'clock':>6s}{'td_errors 669 us':>18s}{'td_errors 10k us':>18s}"
+        f"{'act(1 obs) us':>15s}"
+    )
     for r in inference:
-        print(
-            f"{r['dtype']:9s}{r['td_errors_669_us']:18.0f}{r['td_errors_10000_us']:18.0f}"
-            f"{r['act_one_us']:15.1f}"
-        )
+        for clock in ("cpu", "wall"):
+            print(
+                f"{r['dtype']:9s}{clock:>6s}{r[f'td_errors_669_us_{clock}']:18.0f}"
+                f"{r[f'td_errors_10000_us_{clock}']:18.0f}{r[f'act_one_us_{clock}']:15.1f}"
+            )
 
     result = {
         "benchmark": "update",
