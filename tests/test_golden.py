@@ -432,3 +432,16 @@ def test_the_walkthrough_adapter_is_short_and_passes(tmp_path, monkeypatch):
         exec_cmd=f"{sys.executable} {tmp_path / 'responder.py'}", units=["beta", "sumtree"]
     )
     assert report.unit_status() == {"beta": "pass", "sumtree": "skip"}
+
+
+def test_method_catalogue_matches_the_shipped_cases():
+    from refcla.golden.adapter import METHODS
+    from refcla.golden.adapters.refcla_adapter import RefclaAdapter
+
+    for case in load_cases():
+        assert case.method in METHODS, case.method
+        _unit, inputs, outputs = METHODS[case.method]
+        assert set(case.inputs) <= set(inputs), (case.file, case.tc_id)
+        assert set(case.expected) <= set(outputs), (case.file, case.tc_id)
+    for method in METHODS:
+        assert callable(getattr(RefclaAdapter, method)), method
