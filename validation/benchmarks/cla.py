@@ -25,7 +25,9 @@ f = 0.2, K = 64):
   N TD inferences / N.
 
 The statistic is the median over repeats (51 by default) of the mean time per operation
-in a block of 200 operations; the JSON also keeps the minimum for the swap kernel.
+in a block of 200 operations (20 for ``update``, with 10 times the repeats), so that a
+block the scheduler interrupts on a shared machine is an outlier and not the median; the
+JSON also keeps the minimum for the swap kernel and the load averages.
 
 Usage::
 
@@ -52,6 +54,7 @@ from refcla.cla import ClassifiedReplay
 from refcla.replay import PrioritizedReplay
 
 OBS_DIM, ACT_DIM, K, S, C, F_FRAC = 11, 1, 64, 16, 1.0, 0.2
+SUB = 20  # calls per timed block of update_priorities
 HERE = Path(__file__).resolve().parent
 
 
@@ -161,19 +164,23 @@ def bench_buffers(n: int, repeats: int, block: int, rng: np.random.Generator) ->
     tds = rng.normal(size=(block, K))
     per.update_priorities(batches_per[0], tds[0])
     cla_buf.update_priorities(batches_cla[0], tds[0])
+    # Blocks of SUB calls (a few hundred microseconds): a block that the scheduler
+    # interrupts (milliseconds on a shared machine) is then an outlier, not the median.
     t_per, t_cla, t_cyc_per, t_cyc_cla = [], [], [], []
-    for _ in range(repeats):
+    g = {id(per): np.random.default_rng(2), id(cla_buf): np.random.default_rng(2)}
+    for r in range(repeats * (block // SUB)):
+        part = range((r * SUB) % block, (r * SUB) % block + SUB)
         for buf, idxs, out in ((per, batches_per, t_per), (cla_buf, batches_cla, t_cla)):
             t0 = time.perf_counter()
-            for b in range(block):
+            for b in part:
                 buf.update_priorities(idxs[b], tds[b])
-            out.append((time.perf_counter() - t0) / block)
+            out.append((time.perf_counter() - t0) / SUB)
         for buf, out in ((per, t_cyc_per), (cla_buf, t_cyc_cla)):
-            g = np.random.default_rng(2)
+            gb = g[id(buf)]
             t0 = time.perf_counter()
-            for b in range(block):
-                buf.update_priorities(buf.sample(K, g, 0.4).indices, tds[b])
-            out.append((time.perf_counter() - t0) / block)
+            for b in part:
+                buf.update_priorities(buf.sample(K, gb, 0.4).indices, tds[b])
+            out.append((time.perf_counter() - t0) / SUB)
     return {
         "N": n,
         "segment_us": _median_us(seg_t),
@@ -272,7 +279,10 @@ def main() -> None:
     result = {
         "benchmark": "CLA: Alg. 3 swap kernel, Alg. 2 segmentation, update_priorities",
         "shape": {"obs": OBS_DIM, "act": ACT_DIM, "K": K, "S": S, "C": C, "f": F_FRAC},
-        "statistic": f"median over {repeats} repeats of the mean per operation, blocks of {block}",
+        "statistic": (
+            f"median over repeats of the mean per operation in a block: {repeats} x {block}"
+            f" (update_priorities: {repeats * (block // SUB)} x {SUB})"
+        ),
         "targets": {
             "swap_call_us_at_1e3": 2.0,
             "segmentation_us_per_step": 1.0,
