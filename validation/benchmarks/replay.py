@@ -24,6 +24,7 @@ Writes ``results/replay.json`` next to this file.
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import json
 import os
 import platform
@@ -41,10 +42,12 @@ ALPHA, EPS, BETA = 0.6, 1e-6, 0.4
 HERE = Path(__file__).resolve().parent
 
 
-def _fill_refcla(n: int, rng: np.random.Generator):
+def _fill_refcla(n: int, rng: np.random.Generator, track_lifetimes: bool = False):
     from refcla.replay import PrioritizedReplay
 
-    buf = PrioritizedReplay(n, OBS_DIM, ACT_DIM, alpha=ALPHA, epsilon=EPS, track_lifetimes=False)
+    buf = PrioritizedReplay(
+        n, OBS_DIM, ACT_DIM, alpha=ALPHA, epsilon=EPS, track_lifetimes=track_lifetimes
+    )
     obs = rng.normal(size=(n, OBS_DIM))
     act = rng.normal(size=(n, ACT_DIM))
     rew = rng.normal(size=n)
@@ -126,14 +129,98 @@ def bench_cycles(sizes: list[int], repeats: int, block: int, seed: int = 0) -> l
         row = {
             "N": n,
             "refcla_us": statistics.median(t_ours) * 1e6,
+            "refcla_us_min": min(t_ours) * 1e6,
             "refcla_us_all": [t * 1e6 for t in t_ours],
         }
         if have_cpprb:
             row["cpprb_us"] = statistics.median(t_cpprb) * 1e6
+            row["cpprb_us_min"] = min(t_cpprb) * 1e6
+            row["speedup_of_minima"] = row["cpprb_us_min"] / row["refcla_us_min"]
             row["cpprb_us_all"] = [t * 1e6 for t in t_cpprb]
             row["speedup"] = row["cpprb_us"] / row["refcla_us"]
         rows.append(row)
         print(_format_row(row), flush=True)
+    return rows
+
+
+def _nothing_kernels():
+    """Numba functions that do nothing, with the arity of the sample and update kernels."""
+    from numba import njit
+
+    @njit
+    def nothing19(a, b, c, d, e, f, g, h, i, j, k, l, m, n, o, p, q, r, s):
+        return 0
+
+    @njit
+    def nothing11(a, b, c, d, e, f, g, h, i, j, k):
+        return 0
+
+    return nothing19, nothing11
+
+
+def _parts(buf, g, uniforms, batches, tds):
+    """The pieces of one cycle, each a function of the block position i."""
+    from refcla.replay import replay_sample, replay_update
+
+    nothing19, nothing11 = _nothing_kernels()
+    out = buf._draw(uniforms[0], BETA)
+    outs = (out.indices, out.weights, out.probabilities, out.obs, out.act, out.rew)
+    outs = outs + (out.next_obs, out.done)
+    pre, store, upd = buf._sample_args, buf._store, buf._update_args
+    row_obs, row_act = np.full(OBS_DIM, 0.25), np.full(ACT_DIM, -0.5)
+
+    def alloc(i):
+        e = np.empty
+        return (
+            e(K, np.int64),
+            e(K),
+            e(K),
+            e((K, OBS_DIM)),
+            e((K, ACT_DIM)),
+            e(K),
+            e((K, OBS_DIM)),
+            e(K, np.bool_),
+        )
+
+    return {
+        "rng.random(64)": lambda i: g.random(K),
+        "8 output arrays": alloc,
+        "dispatch, 19 args": lambda i: nothing19(*pre, uniforms[i], BETA, False, *store, *outs),
+        "sample kernel": lambda i: replay_sample(*pre, uniforms[i], BETA, False, *store, *outs),
+        "sample()": lambda i: buf.sample(K, g, BETA),
+        "dispatch, 11 args": lambda i: nothing11(*upd, buf.size, batches[i].indices, tds[i]),
+        "update kernel": lambda i: replay_update(*upd, buf.size, batches[i].indices, tds[i]),
+        "update_priorities()": lambda i: buf.update_priorities(batches[i].indices, tds[i]),
+        "add()": lambda i: buf.add(row_obs, row_act, 0.5, row_obs, False),
+    }
+
+
+def bench_breakdown(sizes: list[int], repeats: int, block: int = 2000, seed: int = 0) -> list[dict]:
+    """Where one refcla cycle spends its time: the parts timed one by one (median µs).
+
+    ``dispatch`` is a Numba function that does nothing, called with the same arguments as
+    the kernel: the cost of crossing from Python into compiled code.
+    """
+    rng = np.random.default_rng(seed)
+    rows = []
+    for n in sizes:
+        buf = _fill_refcla(n, rng, track_lifetimes=True)  # the default buffer
+        g = np.random.default_rng(seed + 1)
+        uniforms = rng.random((block, K))
+        tds = np.abs(rng.normal(size=(block, K)))
+        batches = [buf.sample(K, g, BETA) for _ in range(block)]
+        row = {"N": n}
+        for name, f in _parts(buf, g, uniforms, batches, tds).items():
+            f(0)
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                for i in range(block):
+                    f(i)
+                times.append((time.perf_counter() - t0) / block * 1e6)
+            row[name] = statistics.median(times)
+        rows.append(row)
+        print(f"N = {n:>8,d}   " + "   ".join(f"{k} {v:.2f}" for k, v in row.items() if k != "N"))
     return rows
 
 
@@ -195,6 +282,8 @@ def _format_row(row: dict) -> str:
     s = f"N = {row['N']:>8,d}   refcla {row['refcla_us']:7.2f} us"
     if "cpprb_us" in row:
         s += f"   cpprb {row['cpprb_us']:7.2f} us   speed-up {row['speedup']:5.2f}x"
+        s += f"   (minima: {row['refcla_us_min']:.2f} / {row['cpprb_us_min']:.2f} us"
+        s += f" = {row['speedup_of_minima']:.2f}x)"
     return s
 
 
@@ -207,8 +296,12 @@ def main() -> None:
     sizes = [10**3, 10**4, 10**5] if args.quick else [10**3, 10**4, 10**5, 10**6]
     repeats = args.repeats or (3 if args.quick else 9)
     print(f"PER cycle (sample K={K} + gather + update), obs {OBS_DIM}, act {ACT_DIM}")
+    print("load average before: " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
     rows = bench_cycles(sizes, repeats=repeats, block=2000)
+    print("refcla breakdown (median us per call):")
+    breakdown = bench_breakdown([sizes[0], sizes[-1]], repeats=repeats)
     startup = None if args.no_startup else bench_startup(repeats=3)
+    print("load average after: " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
     if startup:
         for kind in ("cold", "warm"):
             s = startup[kind]
@@ -221,17 +314,17 @@ def main() -> None:
     import numba
 
     try:
-        import cpprb
-
-        cpprb_version = getattr(cpprb, "__version__", "installed")
-    except ImportError:
+        cpprb_version = importlib.metadata.version("cpprb")
+    except importlib.metadata.PackageNotFoundError:
         cpprb_version = None
     result = {
         "benchmark": "PER cycle: sample K=64 with IS weights and gather, update 64 priorities",
         "shape": {"obs": OBS_DIM, "act": ACT_DIM, "K": K},
-        "statistic": "median over repeats of the mean time per cycle in a block of 2000",
+        "statistic": "median (and minimum) over repeats of the mean time per cycle in a block "
+        "of 2000 cycles; refcla and cpprb blocks alternate",
         "repeats": repeats,
         "cycles": rows,
+        "breakdown_us": breakdown,
         "startup": startup,
         "versions": {
             "python": platform.python_version(),
@@ -240,6 +333,7 @@ def main() -> None:
             "cpprb": cpprb_version,
         },
         "machine": platform.machine(),
+        "load_average_1_5_15": list(os.getloadavg()),
     }
     out = HERE / "results" / "replay.json"
     out.parent.mkdir(parents=True, exist_ok=True)
