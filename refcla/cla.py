@@ -60,10 +60,10 @@ address :math:`addr_i` with updated :math:`|\delta_i|`:
 2. :math:`addr_{cla} = List_s[S\_Ptr_s]`; remember it as :math:`addr_t` (Alg. 3 l. 3–4).
 3. While :math:`addr_{cla}` is frozen, advance :math:`S\_Ptr_s` circularly and read
    :math:`addr_{cla}` again; back at :math:`addr_t` means every member is frozen:
-   :math:`addr_{cla} = -1` (Alg. 3 l. 5–11).
-4. Advance :math:`S\_Ptr_s` once more (Alg. 3 l. 12).
+   :math:`addr_{cla} = -1` (Alg. 3 l. 5–12).
+4. Advance :math:`S\_Ptr_s` once more (Alg. 3 l. 13).
 5. Swap :math:`D[addr_{cla}] \leftrightarrow D[addr_i]` if :math:`addr_{cla} \ne -1` and
-   :math:`addr_i` is not frozen (Alg. 3 l. 13–14). :math:`addr_{cla} = addr_i` is the
+   :math:`addr_i` is not frozen (Alg. 3 l. 14–15). :math:`addr_{cla} = addr_i` is the
    identity: no swap is recorded, but the pointer has advanced as in step 4.
 
 ``classification_swap`` runs this over a mini-batch in order. An earlier swap of the
@@ -113,7 +113,7 @@ DEFAULT_C = 1.0
 #: Outcome codes of ``classification_swap``, one per sample.
 OUTCOME_SWAPPED = 1  # D[addr_i] and D[addr_cla] were exchanged
 OUTCOME_NO_PARTNER = 2  # every member of List_s is frozen: addr_cla = -1 (Alg. 3 l. 9)
-OUTCOME_SAMPLE_FROZEN = 3  # addr_i lies in the frozen region (Alg. 3 l. 13)
+OUTCOME_SAMPLE_FROZEN = 3  # addr_i lies in the frozen region (Alg. 3 l. 14)
 OUTCOME_SELF = 4  # addr_cla == addr_i: the swap is the identity
 
 #: Fig. 4 causes for the experience next to the frozen region.
@@ -262,7 +262,7 @@ def segmentation(values, n_fresh, kappa, rank_segment, n_segments):
     segment_of = np.empty(N, dtype=np.int64)
     counts = np.zeros(S, dtype=np.int64)
     lb = np.full(S, np.inf)
-    # Alg. 2 l. 5-7: rank r goes to segment rank_segment[r]; LB_s is its first value.
+    # Alg. 2 l. 5–7: rank r goes to segment rank_segment[r]; LB_s is its first value.
     for r in range(n):
         j = order[r]
         s = rank_segment[r]
@@ -306,7 +306,7 @@ def segmentation(values, n_fresh, kappa, rank_segment, n_segments):
 def classification_swap(
     addresses, td, lb, starts, lengths, list_addr, s_ptr, kappa, frozen, watch, out, occupant, tally
 ):
-    """Alg. 3 over one mini-batch, in order; ``s_ptr`` (``S_Ptr``) is updated in place.
+    """Alg. 3 l. 1–17 over one mini-batch, in order; ``s_ptr`` (``S_Ptr``) is updated in place.
 
     Parameters
     ----------
@@ -388,12 +388,13 @@ def classification_swap(
                         p = 0
                     skips += 1
                     addr_cla = list_addr[start + p]  # Alg. 3 l. 7
-                    if addr_cla == addr_t:  # Alg. 3 l. 8-10: full circle
+                    if addr_cla == addr_t:  # Alg. 3 l. 8–11: full circle
                         addr_cla = -1
                         break
                     d = addr_cla - kappa
                     d += N * (d < 0)
-            p += 1  # Alg. 3 l. 12
+            # Alg. 3 l. 12: end of the S_Ptr walk.
+            p += 1  # Alg. 3 l. 13
             if p == length:
                 p = 0
             s_ptr[s] = p
@@ -404,13 +405,13 @@ def classification_swap(
         if addr_cla == -1:
             out[3, i] = OUTCOME_NO_PARTNER
             tally[1] += 1
-        elif d_i < frozen:  # Alg. 3 l. 13: the sample itself is frozen
+        elif d_i < frozen:  # Alg. 3 l. 14: the sample itself is frozen
             out[3, i] = OUTCOME_SAMPLE_FROZEN
             tally[2] += 1
         elif addr_cla == addr_i:
             out[3, i] = OUTCOME_SELF
             tally[3] += 1
-        else:  # Alg. 3 l. 14: Swap(D[addr_cla], D[addr_i])
+        else:  # Alg. 3 l. 15: Swap(D[addr_cla], D[addr_i])
             out[3, i] = OUTCOME_SWAPPED
             out[0, n_swaps] = addr_i
             out[1, n_swaps] = addr_cla
@@ -699,7 +700,7 @@ class ClassifiedReplay:
         return self._due
 
     def segment(self, td_fn: object) -> None:
-        """GenerateSegmentation (Alg. 2) with TD errors from ``td_fn``.
+        """GenerateSegmentation (Alg. 2 l. 1–11) with TD errors from ``td_fn``.
 
         ``td_fn(obs, act, rew, next_obs, done)`` gets the n = max(1, floor(φN + 0.5))
         most recent transitions, addresses κ − n .. κ − 1 (mod N) oldest first, and
