@@ -108,8 +108,8 @@ class TrainConfig:
     """Ornstein–Uhlenbeck mean reversion θ."""
     ou_sigma: float = 0.2
     """Ornstein–Uhlenbeck scale σ."""
-    ou_dt: float | None = None
-    """Ornstein–Uhlenbeck time step; ``None`` takes ``refcla.noise``'s default."""
+    ou_dt: float | None = 1.0
+    """Ornstein–Uhlenbeck time step (1: x ← x + θ(μ−x) + σ·n); ``None``: ``refcla.noise``'s."""
     explore_until: int | None = None
     """Stop exploration noise and CLA swaps from this step on (paper Fig. 5); ``None``: never."""
     eval_every: int = 2_500
