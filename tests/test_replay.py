@@ -418,6 +418,12 @@ def test_pickle_round_trip_continues_identically():
     a = r.sample(8, np.random.default_rng(5), 0.5)
     b = clone.sample(8, np.random.default_rng(5), 0.5)
     assert np.array_equal(a.indices, b.indices) and np.array_equal(a.weights, b.weights)
+    # The clone's kernels still write into the clone's own arrays.
+    for buf in (r, clone):
+        buf.add([7.0, 7.0, 7.0], [1.0, 1.0], 7.0, [8.0, 8.0, 8.0], True)
+        buf.update_priorities(np.array([3]), np.array([9.0]))
+    assert_same(snapshot(r), snapshot(clone))
+    assert clone.get([20]).rew[0] == 7.0 and clone.priorities()[3] == 9.0 + clone.epsilon
 
 
 def test_segmentation_hooks_are_inert():
