@@ -110,6 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_memory)
 
+    from refcla.sweep import add_sweep_parser
+
+    add_sweep_parser(sub)
     return parser
 
 
