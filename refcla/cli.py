@@ -110,9 +110,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_memory)
 
+    from refcla.golden.cli import add_conformance_parser, add_golden_parser
     from refcla.sweep import add_sweep_parser
 
     add_sweep_parser(sub)
+    add_golden_parser(sub)
+    add_conformance_parser(sub)
     return parser
 
 
