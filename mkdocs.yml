@@ -38,6 +38,9 @@ exclude_docs: |
 hooks:
   - docs/hooks/mathml.py
 
+extra_css:
+  - stylesheets/extra.css
+
 markdown_extensions:
   - tables
   - toc:

@@ -34,7 +34,9 @@ import importlib.util
 import inspect
 import json
 import math
+import os
 import re
+import subprocess
 import sys
 from functools import cache
 from pathlib import Path
@@ -667,6 +669,32 @@ def render_worked_example() -> dict[str, str]:
         ]
         blocks[f"example-step-{k + 1}"] = "\n".join(lines)
         contents = after
+        kappa_end = kappa
+
+    # Where the swaps left the experiences they moved, against FIFO without swaps.
+    home = {label: a for a, label in enumerate(contents0)}
+    for step_in in sw_in["steps"]:
+        for addr, label in step_in["writes"]:
+            home[int(label)] = int(addr)
+    rows = []
+    for a, label in enumerate(contents):
+        if home[label] != a:
+            fifo = (home[label] - kappa_end) % N + 1
+            now = (a - kappa_end) % N + 1
+            rows.append([f"e{label}", home[label], a, fifo, now])
+    rows.sort(key=lambda r: int(r[0][1:]))
+    blocks["example-lifetimes"] = "\n".join(
+        _table(
+            [
+                "experience",
+                "address without swaps",
+                "address now",
+                "overwritten by write no. (FIFO)",
+                "overwritten by write no. (now)",
+            ],
+            rows,
+        )
+    )
     return blocks
 
 
@@ -788,6 +816,22 @@ def test_the_hook_replaces_arithmatex_output_and_rejects_unknown_commands():
     assert 'display="block"' in out and "<mo>&#x0003C;</mo>" in out
     with pytest.raises(ValueError, match="unknown"):
         hook.to_mathml("\\notacommand x", False)
+
+
+def test_the_site_builds_with_no_warning(tmp_path):
+    """``mkdocs build --strict`` (only where the ``[docs]`` extra is installed)."""
+    pytest.importorskip("mkdocs")
+    pytest.importorskip("material")
+    pytest.importorskip("pymdownx")
+    pytest.importorskip("latex2mathml")
+    missing = [p for p in ("decisions.md", "performance.md") if not (DOCS / p).is_file()]
+    if missing:
+        pytest.skip(f"docs/{' and docs/'.join(missing)} not written yet (merged from fragments)")
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
+    cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(tmp_path / "site")]
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, f"mkdocs build --strict failed:\n{done.stdout}\n{done.stderr}"
+    assert "<math" in (tmp_path / "site" / "spec" / "index.html").read_text(encoding="utf-8")
 
 
 def _main(argv: list[str]) -> int:
