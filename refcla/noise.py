@@ -21,7 +21,10 @@ varying drift: correlation time :math:`1/(\theta\Delta t) \approx 667` steps, st
 standard deviation :math:`\sigma\sqrt{\Delta t / (1 - (1-\theta\Delta t)^2)} \approx 0.37`,
 reached gradually from :math:`x_0 = 0` (about :math:`0.2\sqrt{k/100}` after :math:`k \ll 667`
 steps). ``dt=1`` gives the other common form :math:`x + \theta(\mu - x) + \sigma n`
-(correlation time about 6 steps, stationary deviation about 0.38).
+(correlation time about 6 steps, stationary deviation about 0.38, reached within a few
+steps); the training loop uses it by default (``TrainConfig.ou_dt``), because with
+:math:`\Delta t = 10^{-2}` the noise of the short early episodes stays far below its
+stationary size.
 
 Units: the noise is in units of the normalised action, the tanh output of the actor before
 the scaling by the action bound. The training loop adds ``bound * x`` to ``DDPG.act(obs)``
