@@ -1,7 +1,7 @@
 r"""Algorithm 1: DDPG with prioritized experience replay and the classification scheme.
 
 One loop serves every replay scheme (``uniform``, ``per``, ``per+cla``, ``per+smallest``).
-Read top to bottom, one environment step of :func:`Trainer.step` is Alg. 1 l. 9–24:
+Read top to bottom, one environment step of ``Trainer._run_episode`` is Alg. 1 l. 9–23:
 
 .. code-block:: text
 
@@ -12,7 +12,21 @@ Read top to bottom, one environment step of :func:`Trainer.step` is Alg. 1 l. 9�
     sample K with P(i) = p_i^α / Σ p^α      Alg. 1 l. 14
     w_i, δ_i; critic and actor steps        Alg. 1 l. 15, 19–20
     p_i ← |δ_i| + ε; ClassificationSwap     Alg. 1 l. 16–17
-    soft target updates                     Alg. 1 l. 22–24
+    soft target updates                     Alg. 1 l. 21–23
+
+The action rule, with :math:`\bar a` the action bound and :math:`x_t` the
+Ornstein–Uhlenbeck state (Δt = 1 by default, decision T3):
+
+.. math::  a_t = \operatorname{clip}\big(\mu(s_t) + \bar a\, x_t,\ -\bar a,\ \bar a\big),
+           \qquad x_{t+1} = x_t - \theta x_t \Delta t + \sigma \sqrt{\Delta t}\, n_t,
+
+uniform in :math:`\pm\bar a` for the first ``warmup`` steps and without noise from
+``explore_until`` on (``Trainer._run_episode``). Each mini-batch uses
+:math:`\beta_n = \min(1, \beta_0 + n\,\Delta\beta)` (``BetaSchedule.step`` in
+``Trainer._update``). The task counts as solved at the first step where the trailing
+100-episode average reaches the threshold :math:`R^*` (950 IP, 9100 IDP):
+
+.. math::  \tfrac{1}{100}\textstyle\sum_{e=E-99}^{E} R_e \ge R^* \qquad (\texttt{Trainer.summary}).
 
 The TD target bootstraps through time-limit truncations and not through terminations:
 :math:`y = r + \gamma (1 - d)\, Q'(s', \mu'(s'))` with :math:`d = 1` only when the task
@@ -73,7 +87,7 @@ class TrainConfig:
     gamma: float = 0.99
     """Discount factor γ."""
     tau: float = 1e-2
-    """Soft target update rate τ (Alg. 1 l. 22–24)."""
+    """Soft target update rate τ (Alg. 1 l. 21–23)."""
     actor_lr: float = 1e-4
     """Actor learning rate."""
     critic_lr: float = 1e-3
@@ -388,6 +402,8 @@ class Trainer:
             ret += rew
             length += 1
             # Alg. 1 l. 12: GenerateSegmentation (per+cla: when the write filled N − 1).
+            # Segment before this step's update: l. 12 precedes l. 13, so the boundaries
+            # see the networks that produced the priorities being classified.
             if self.replay.segmentation_due:
                 self.replay.segment(self.agent.td_errors)
             if self.t > c.warmup and self.replay.size >= K:
@@ -399,15 +415,15 @@ class Trainer:
     def _update(self, exploring: bool) -> None:
         """Alg. 1 l. 13–24 for one mini-batch."""
         beta = self.beta.step()
-        batch = self.replay.sample(self.config.batch_size, self.sample_rng, beta)  # l. 14–15
+        batch = self.replay.sample(self.config.batch_size, self.sample_rng, beta)  # Alg. 1 l. 14–15
         try:
-            td = self.agent.update(batch, batch.weights)  # l. 15, 19–24
+            td = self.agent.update(batch, batch.weights)  # Alg. 1 l. 15, 19–23
         except FloatingPointError as exc:
             raise DivergenceError(f"non-finite values at step {self.t}: {exc}") from exc
         if not np.all(np.isfinite(td)):
             raise DivergenceError(f"non-finite TD error at step {self.t}")
         if exploring:
-            self.replay.update_priorities(batch.indices, td)  # l. 16–17
+            self.replay.update_priorities(batch.indices, td)  # Alg. 1 l. 16–17
         else:
             _update_without_swaps(self.replay, batch.indices, td)
         self.n_updates += 1
@@ -428,7 +444,12 @@ class Trainer:
 
     # -- the run ----------------------------------------------------------------------
     def run(self, out: str | os.PathLike | None = None, progress: bool = False) -> dict:
-        """Train until ``config.steps``; write results to ``out``; return the summary."""
+        """The episode loop, Alg. 1 l. 5–26: train until ``config.steps``; return the summary.
+
+        Episodes run until ``steps`` environment steps have been taken (the paper's episode
+        count M is not a parameter); evaluations and checkpoints happen between episodes.
+        Results go to ``out`` (see the module docstring) when it is given.
+        """
         c = self.config
         out_dir = Path(out) if out is not None else None
         if out_dir is not None:

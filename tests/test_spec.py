@@ -60,8 +60,6 @@ TABLES = ("I",)
 PENDING: dict[str, str] = {
     "Eq. (1)": "refcla/ddpg.py::DDPG docstring: the critic approximates Eq. (1)",
     "Eq. (2)": "refcla/ddpg.py::DDPG.td_errors docstring: the one-sample target of Eq. (2)",
-    "Alg. 1 l. 5": "refcla/train.py::Trainer.run docstring: the episode loop, Alg. 1 l. 5–26",
-    "Alg. 1 l. 26": "refcla/train.py::Trainer.run docstring: the episode loop, Alg. 1 l. 5–26",
 }
 
 # --------------------------------------------------------------------------- reading text
