@@ -129,6 +129,9 @@ class _Buffers:
 class DDPG:
     """Deep deterministic policy gradient with hand-written NumPy networks.
 
+    The critic :math:`Q(s, a \\mid \\theta^Q)` approximates the action value of Eq. (1); the
+    actor :math:`\\mu(s \\mid \\theta^\\mu)` is the deterministic policy it maximises.
+
     Parameters
     ----------
     obs_dim, act_dim
@@ -210,7 +213,7 @@ class DDPG:
             td_chunk=td_chunk,
             dtype=dtype,
         )
-        # Alg. 1 l. 1: random initial weights; l. 2: targets equal to the networks.
+        # Alg. 1 l. 1: random initial weights; Alg. 1 l. 2: targets equal to the networks.
         self._actor.initialize(rng, hidden_init=hidden_init, final_init=final_init)
         self._critic.initialize(rng, hidden_init=hidden_init, final_init=final_init)
         self._actor_target.params[...] = self._actor.params
@@ -506,8 +509,9 @@ class DDPG:
 
     def td_errors(self, obs: Any, act: Any, rew: Any, next_obs: Any, done: Any) -> np.ndarray:
         """Signed TD errors :math:`\\delta = y - Q(s, a)` (Eq. (3)) of ``n`` transitions with the
-        current networks, without updating anything. Processes ``td_chunk`` rows at a time
-        with preallocated buffers; returns a new ``(n,)`` array of the agent's dtype."""
+        current networks, without updating anything. The target is the one-sample Bellman
+        backup of Eq. (2), :math:`y = r + \\gamma (1 - d)\\, Q'(s', \\mu'(s'))`. Processes
+        ``td_chunk`` rows at a time with preallocated buffers; returns a new ``(n,)`` array of the agent's dtype."""
         obs, act, rew, next_obs, discount = self._transitions(obs, act, rew, next_obs, done)
         n = obs.shape[0]
         cap = min(n, self._td_chunk)

@@ -1,4 +1,4 @@
-r"""Ornstein–Uhlenbeck exploration noise (Alg. 1 l. 6 and l. 9).
+r"""Ornstein–Uhlenbeck exploration noise (Alg. 1 l. 6, 9).
 
 The Ornstein–Uhlenbeck process :math:`dx = \theta(\mu - x)\,dt + \sigma\,dW` is discretised
 with the Euler–Maruyama scheme, one step per environment step:

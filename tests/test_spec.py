@@ -58,8 +58,6 @@ TABLES = ("I",)
 #: spec rows that name it. Once the tag is added the entry must go (a test says so), so the
 #: table can only shrink.
 PENDING: dict[str, str] = {
-    "Eq. (1)": "refcla/ddpg.py::DDPG docstring: the critic approximates Eq. (1)",
-    "Eq. (2)": "refcla/ddpg.py::DDPG.td_errors docstring: the one-sample target of Eq. (2)",
 }
 
 # --------------------------------------------------------------------------- reading text
