@@ -57,8 +57,7 @@ TABLES = ("I",)
 #: listed here may be missing from the code (globally) or from the code references of the
 #: spec rows that name it. Once the tag is added the entry must go (a test says so), so the
 #: table can only shrink.
-PENDING: dict[str, str] = {
-}
+PENDING: dict[str, str] = {}
 
 # --------------------------------------------------------------------------- reading text
 
