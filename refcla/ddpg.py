@@ -511,7 +511,8 @@ class DDPG:
         """Signed TD errors :math:`\\delta = y - Q(s, a)` (Eq. (3)) of ``n`` transitions with the
         current networks, without updating anything. The target is the one-sample Bellman
         backup of Eq. (2), :math:`y = r + \\gamma (1 - d)\\, Q'(s', \\mu'(s'))`. Processes
-        ``td_chunk`` rows at a time with preallocated buffers; returns a new ``(n,)`` array of the agent's dtype."""
+        ``td_chunk`` rows at a time with preallocated buffers; returns a new ``(n,)`` array of
+        the agent's dtype."""
         obs, act, rew, next_obs, discount = self._transitions(obs, act, rew, next_obs, done)
         n = obs.shape[0]
         cap = min(n, self._td_chunk)
