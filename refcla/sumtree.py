@@ -138,10 +138,18 @@ def tree_descend(sums, size, queries, out):
     The descent runs level by level over all queries, so that the memory loads of
     different queries overlap. At node ``i`` a query goes right, with ``q - sums[2i]``,
     exactly when ``q >= sums[2i]`` and the right child has positive mass.
+
+    A query at or above the total becomes ``+inf`` first, so it follows the right-most
+    positive path to the last positive leaf. Carrying ``q - sums[2i]`` down instead could
+    round the remainder below the mass of the leaf before a last leaf whose mass is under
+    one ulp of the total, and stop one leaf early.
     """
     K = queries.shape[0]
+    total = sums[1]
     for k in range(K):
         out[k] = 1
+        if queries[k] >= total:
+            queries[k] = np.inf
     for _ in range(tree_depth(size)):
         for k in range(K):
             left = 2 * out[k]

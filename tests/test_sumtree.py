@@ -253,6 +253,25 @@ def test_find_top_of_range_goes_to_last_positive_leaf_not_past_it():
     assert tree.find(np.array([0.0]))[0] == 1
 
 
+def test_query_at_total_reaches_a_last_leaf_lighter_than_one_ulp_of_the_total():
+    # Regression (found by Hypothesis): the last positive leaf's mass (5.5e-12) is below one
+    # ulp of the total (3.7e5), so the remainder carried down the tree at q = total was
+    # rounded below the mass of the leaf before it and the descent stopped one leaf early.
+    leaves = np.array(
+        [1.38757499e-07, 2.72844644e-05, 1.76583789e-04, 2.82480459e-07, 1.05447248e00,
+         2.36247675e00, 3.18449480e05, 1.91475971e-03, 4.52339213e01, 1.38963740e-12,
+         5.66687038e-03, 3.68156703e04, 4.63580925e00, 1.10041979e04, 3.08046774e-05,
+         3.74306266e03, 2.25945106e-06, 5.54102936e-12]
+    )  # fmt: skip
+    tree = SumTree(leaves.shape[0])
+    tree.set(np.arange(leaves.shape[0]), leaves)
+    q = np.array([tree.total(), 2.0 * tree.total(), 1e300])
+    assert np.array_equal(tree.find(q), [17, 17, 17])
+    out = np.empty(3, np.int64)
+    tree_find.py_func(tree.sums, tree.size, q, out)
+    assert np.array_equal(out, [17, 17, 17])
+
+
 def test_capacity_one_and_two():
     t = SumTree(1)
     t.set([0], [2.5])
