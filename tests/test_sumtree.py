@@ -268,7 +268,7 @@ def test_query_at_total_reaches_a_last_leaf_lighter_than_one_ulp_of_the_total():
     q = np.array([tree.total(), 2.0 * tree.total(), 1e300])
     assert np.array_equal(tree.find(q), [17, 17, 17])
     out = np.empty(3, np.int64)
-    tree_find.py_func(tree.sums, tree.size, q, out)
+    py(tree_find)(tree.sums, tree.size, q, out)
     assert np.array_equal(out, [17, 17, 17])
 
 
