@@ -1,0 +1,128 @@
+"""Cost of one training step (Alg. 1 l. 9–23) against its two unavoidable parts.
+
+For each scheme, a :class:`refcla.train.Trainer` on the inverted double pendulum
+(N = 669, K = 64, the paper's networks) is warmed up, then timed over blocks of
+training steps through ``Trainer._run_episode`` (no evaluation, no checkpoint). The
+reference is the bare work every step must do: one ``DDPG.update`` on a sampled batch
+plus one ``env.step``. Blocks of the variants alternate so they see the same machine load;
+each figure is the median over repeats of the mean thread-CPU µs per step in a block.
+
+    OPENBLAS_NUM_THREADS=1 python validation/benchmarks/train_step.py [--repeats 7 --block 300]
+
+Targets (issue 5): per+cla ≤ 1.10 × (update + env.step), and per+cla ≤ 1.05 × per.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from refcla.train import TrainConfig, Trainer
+
+
+def _clock() -> float:
+    # Thread CPU time: with one BLAS thread all the work runs on this thread, and time in
+    # which the core ran other processes (the machine is shared) is not counted.
+    return time.thread_time()
+
+
+RESULTS = Path(__file__).with_name("results") / "train_step.json"
+
+
+def _trainer(scheme: str, warm: int, dtype: str) -> Trainer:
+    cfg = TrainConfig(
+        task="inverted_double_pendulum",
+        scheme=scheme,
+        capacity=669,
+        steps=10**9,
+        warmup=warm,
+        eval_every=10**9,
+        checkpoint_every=0,
+        dtype=dtype,
+    )
+    tr = Trainer(cfg)
+    while tr.t < warm + 2 * 669:  # past warm-up and two segmentations
+        tr._run_episode(warm + 2 * 669)
+    return tr
+
+
+def _time_training(tr: Trainer, block: int) -> float:
+    stop = tr.t + block
+    t0 = _clock()
+    while tr.t < stop:
+        tr._run_episode(stop)
+    return (_clock() - t0) / block * 1e6
+
+
+def _time_bare(tr: Trainer, block: int, rng: np.random.Generator) -> float:
+    env, agent = tr.env, tr.agent
+    bound = tr.spec.action_bound
+    batch = tr.replay.sample(64, rng, 0.4)
+    ts = env.reset()
+    t0 = _clock()
+    for _ in range(block):
+        agent.update(batch, batch.weights)
+        ts = env.step(rng.uniform(-bound, bound, size=1))
+        if ts.last():
+            ts = env.reset()
+    return (_clock() - t0) / block * 1e6
+
+
+def main() -> None:
+    """Run the benchmark, print a table and write JSON."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--block", type=int, default=300)
+    ap.add_argument("--dtype", default="float64", choices=("float64", "float32"))
+    args = ap.parse_args()
+    rng = np.random.default_rng(0)
+    trainers = {s: _trainer(s, 1000, args.dtype) for s in ("per", "per+cla")}
+    times: dict[str, list[float]] = {"per": [], "per+cla": [], "bare": []}
+    for _ in range(args.repeats):
+        times["per"].append(_time_training(trainers["per"], args.block))
+        times["per+cla"].append(_time_training(trainers["per+cla"], args.block))
+        times["bare"].append(_time_bare(trainers["per"], args.block, rng))
+    med = {k: statistics.median(v) for k, v in times.items()}
+    ratio_cla_per = statistics.median(
+        [c / p for c, p in zip(times["per+cla"], times["per"], strict=True)]
+    )
+    ratio_cla_bare = statistics.median(
+        [c / b for c, b in zip(times["per+cla"], times["bare"], strict=True)]
+    )
+    print(f"IDP, N = 669, K = 64, {args.dtype}, {args.repeats} x {args.block} steps")
+    print(f"{'variant':<28}{'µs/step':>10}")
+    for k, label in (
+        ("bare", "update + env.step"),
+        ("per", "training step, per"),
+        ("per+cla", "training step, per+cla"),
+    ):
+        print(f"{label:<28}{med[k]:>10.0f}")
+    print(f"per+cla / (update + env.step) = {ratio_cla_bare:.3f}   (target <= 1.10)")
+    print(f"per+cla / per                 = {ratio_cla_per:.3f}   (target <= 1.05)")
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(
+        json.dumps(
+            {
+                "dtype": args.dtype,
+                "repeats": args.repeats,
+                "block": args.block,
+                "median_us": med,
+                "samples_us": times,
+                "ratio_cla_over_bare": ratio_cla_bare,
+                "ratio_cla_over_per": ratio_cla_per,
+                "load_average": os.getloadavg(),
+            },
+            indent=2,
+        )
+        + "\n"
+    )
+
+
+if __name__ == "__main__":
+    main()
