@@ -29,7 +29,7 @@ nothing in between::
 The stock ``control.Environment.step`` spends, per step, a ``check_invalid_state``
 context manager around the physics, an extra ``mj_step1`` (``legacy_step``), separate
 reward, observation and termination passes over ``mjData`` and spec-driven action
-conversion; see ``docs/_performance_envs.md`` for where the time goes. The lean step
+conversion; see ``docs/performance.md`` for where the time goes. The lean step
 keeps the ``control.Environment`` interface (``reset``, ``step``, ``action_spec``,
 ``observation_spec``, ``physics``, ``task``) and gives the same numbers as a stock
 ``control.Environment(physics, task, n_sub_steps=frame_skip, legacy_step=False)`` driving
