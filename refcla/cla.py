@@ -71,6 +71,24 @@ batch may move the experience a later sample refers to; the kernel follows the
 experience, so the later sample acts at the address where its experience now is. This
 is what Alg. 1 l. 13–18 does one sample at a time.
 
+Cost (Table I)
+--------------
+Per :math:`N` writes, CLA adds :math:`n = \phi N` TD inferences and a sort of :math:`n`
+values at segmentation, and lists all :math:`N` addresses; with the :math:`N` acting
+inferences of the environment loop,
+
+.. math::  \text{inferences} = N + n, \qquad \text{sorted} = n, \qquad \text{listed} = N,
+
+counted in ``ClassifiedReplay.counters``.
+
+The experience next to the frozen region (Fig. 4)
+-------------------------------------------------
+After each classified mini-batch, the experience at :math:`b = (\kappa + F) \bmod N`,
+the next to enter the frozen region, is recorded with the cause of any swap it took
+part in (the PER-sampled side, the :math:`S\_Ptr` side, or none) and its segment. Each
+mini-batch swaps at most :math:`2K` addresses, so the swapped fraction there is about
+:math:`2K/N` (``ClassifiedReplay.boundary_records``).
+
 All kernels are plain Python under ``@njit(cache=True)``; each also runs uncompiled as
 ``kernel.py_func``. They assume valid input; ``ClassifiedReplay`` validates.
 """

@@ -52,7 +52,23 @@ the probabilities come from. The ratio form never divides by an underflowed P(j)
 β schedule
 ----------
 ``BetaSchedule`` anneals β from 0.4 by 6.666e-6 per mini-batch, capped at 1.0 (Sec. III-A:
-"for every mini-batch sample").
+"for every mini-batch sample"):
+
+.. math::  \beta_n = \min(1,\ \beta_0 + n\,\Delta\beta), \qquad \beta_0 = 0.4,\
+           \Delta\beta = 6.666\times10^{-6},
+
+with :math:`n` the mini-batches drawn so far, computed from :math:`n` (never accumulated),
+so :math:`\beta = 1` from :math:`n = 90{,}010` on (``BetaSchedule.value``, ``step``).
+The weights enter the critic loss of Eq. (4) as :math:`L = \frac1K\sum_i w_i\delta_i^2`
+(``refcla.ddpg``).
+
+Replace-the-smallest baseline
+-----------------------------
+With ``replacement="smallest"`` a full buffer writes the new transition at
+
+.. math::  a_t = \arg\min_j m_j \quad (\text{lowest address on ties}),
+
+found with the min tree (``tree_argmin``).
 """
 
 from __future__ import annotations
