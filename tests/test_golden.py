@@ -156,15 +156,20 @@ _EXEC_SCRIPT = textwrap.dedent(
         rid, method, inp = req["id"], req["method"], decode(req["inputs"])
         if method == "sumtree":
             leaves = np.zeros(inp["capacity"])
+            live = np.zeros(inp["capacity"], dtype=bool)
             for i, v in zip(inp["set_indices"], inp["set_values"]):
-                leaves[i] = v
+                leaves[i], live[i] = v, True
+            for a, b in zip(inp.get("swap_a", ()), inp.get("swap_b", ())):
+                leaves[[a, b]], live[[a, b]] = leaves[[b, a]], live[[b, a]]
+            masked = np.where(live, leaves, np.inf)
             cum = np.cumsum(leaves)
             idx = np.searchsorted(cum, inp["queries"], side="right")
             last = int(np.nonzero(leaves)[0][-1])
             idx = np.minimum(idx, last)
             out = {"leaves": [float(x) for x in leaves],
                    "total": {"f64": float(cum[-1]).hex(), "dec": repr(float(cum[-1]))},
-                   "indices": idx.tolist()}
+                   "indices": idx.tolist(), "min": float(masked.min()),
+                   "argmin": int(np.argmin(masked))}
             print(json.dumps({"id": rid, "outputs": out}), flush=True)
         elif method == "beta_schedule":
             n = np.asarray(inp["n_batches"])

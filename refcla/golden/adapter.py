@@ -57,8 +57,8 @@ __all__ = [
 METHODS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
     "sumtree": (
         "sumtree",
-        ("capacity", "set_indices", "set_values", "queries"),
-        ("leaves", "total", "indices"),
+        ("capacity", "set_indices", "set_values", "queries", "swap_a", "swap_b"),
+        ("leaves", "total", "indices", "min", "argmin"),
     ),
     "stratified_sample": (
         "sampling",

@@ -36,9 +36,17 @@ def _skip_last(indices: np.ndarray, masses: np.ndarray) -> np.ndarray:
 class BrokenAdapter(RefclaAdapter):
     """The reference adapter with the last-leaf and frozen-region bugs."""
 
-    def sumtree(self, capacity: int, set_indices: Any, set_values: Any, queries: Any) -> dict:
+    def sumtree(
+        self,
+        capacity: int,
+        set_indices: Any,
+        set_values: Any,
+        queries: Any,
+        swap_a: Any = None,
+        swap_b: Any = None,
+    ) -> dict:
         """As the reference, but the last positive leaf is never returned."""
-        out = super().sumtree(capacity, set_indices, set_values, queries)
+        out = super().sumtree(capacity, set_indices, set_values, queries, swap_a, swap_b)
         out["indices"] = _skip_last(out["indices"], out["leaves"])
         return out
 

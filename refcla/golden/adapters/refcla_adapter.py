@@ -44,24 +44,44 @@ class RefclaAdapter:
     """Adapter over refcla's own modules (it must pass every golden case)."""
 
     # ------------------------------------------------------------------ sum tree
-    def sumtree(self, capacity: int, set_indices: Any, set_values: Any, queries: Any) -> dict:
-        """Sum tree over ``capacity`` leaves (all 0 at first).
+    def sumtree(
+        self,
+        capacity: int,
+        set_indices: Any,
+        set_values: Any,
+        queries: Any,
+        swap_a: Any = None,
+        swap_b: Any = None,
+    ) -> dict:
+        """Sum tree (and min tree) over ``capacity`` leaves (all empty at first).
 
         Sets ``leaves[set_indices[k]] = set_values[k]`` for k in order (a repeated index
-        keeps its last value), then answers each prefix-sum query: the leaf ``j`` with
-        ``sum(leaves[:j]) <= q < sum(leaves[:j+1])``, never a zero leaf, and the last
-        positive leaf for ``q >= total`` (Eq. (7), Alg. 1 l. 14).
+        keeps its last value); then, if given, exchanges leaves ``swap_a[k]`` and
+        ``swap_b[k]`` pair after pair (as CLA's swaps move priorities); then answers each
+        prefix-sum query: the leaf ``j`` with ``sum(leaves[:j]) <= q < sum(leaves[:j+1])``,
+        never a zero leaf, and the last positive leaf for ``q >= total`` (Eq. (7),
+        Alg. 1 l. 14).
 
-        Returns ``leaves`` (float64, capacity), ``total`` (float) and ``indices``
-        (int64, one per query).
+        Returns ``leaves`` (float64, capacity), ``total`` (float), ``indices`` (int64, one
+        per query), ``min`` (the smallest leaf ever set, wherever it moved; ``inf`` if
+        none) and ``argmin`` (its address, the lowest on ties; -1 if none).
         """
         from refcla.sumtree import SumTree
 
         tree = SumTree(int(capacity))
         tree.set(_i64(set_indices), _f64(set_values))
+        if swap_a is not None:
+            tree.swap(_i64(swap_a), _i64(swap_b))
         q = _f64(queries)
         indices = tree.find(q) if q.size else np.zeros(0, dtype=np.int64)
-        return {"leaves": np.array(tree.leaves), "total": tree.total(), "indices": indices}
+        smallest = tree.min()
+        return {
+            "leaves": np.array(tree.leaves),
+            "total": tree.total(),
+            "indices": indices,
+            "min": smallest,
+            "argmin": tree.argmin() if np.isfinite(smallest) else -1,
+        }
 
     # ------------------------------------------------------------------ PER sampling
     def _filled(

@@ -63,6 +63,11 @@ def build_sumtree() -> CaseFile:
             "the total may differ from a port's by a few ulps (rtol); indices must still agree.",
             "TinyMass": "Masses spanning many orders of magnitude (1e-300 next to 1): the tiny "
             "leaf keeps its own interval.",
+            "SwapMovesLeaves": "Swaps (CLA moves priorities with their experiences) exchange "
+            "leaves pair after pair; the sums and the search follow.",
+            "MinTreeAfterSwap": "The min tree follows the swaps too: min and argmin name where "
+            "the smallest priority is now (global IS normalisation and per+smallest read it).",
+            "IdentitySwap": "A pair (a, a) changes nothing.",
         },
     )
     d = Draws(0x5EED0001)
@@ -170,6 +175,32 @@ def build_sumtree() -> CaseFile:
             "set_indices": np.arange(4),
             "set_values": np.array([1e-300, 1.0, 1e-300, 1.0]),
             "queries": np.array([0.0, 5e-301, 1e-300, 0.5, 1.5, _below(2.0)]),
+        },
+    )
+    g3 = f.group("sumtree", comment="swaps after the sets (the min tree included)")
+    vals = np.array([2.0, 0.25, 3.0, 1.0, 4.0, 0.5])
+    g3.add(
+        "capacity 6: swaps (1, 4), (0, 5), (4, 2); the smallest leaf moves from 1 to 2",
+        ["SwapMovesLeaves", "MinTreeAfterSwap", "NonPowerOfTwo", "Boundary"],
+        {
+            "capacity": 6,
+            "set_indices": np.arange(6),
+            "set_values": vals,
+            "queries": np.array([0.0, 0.5, 4.0, 6.5, 10.0, _below(10.75)]),
+            "swap_a": np.array([1, 0, 4]),
+            "swap_b": np.array([4, 5, 2]),
+        },
+    )
+    g3.add(
+        "capacity 8 with 5 leaves set: a set leaf swaps with an empty one; identity pairs",
+        ["SwapMovesLeaves", "MinTreeAfterSwap", "IdentitySwap", "PartiallyFilled", "ZeroLeaf"],
+        {
+            "capacity": 8,
+            "set_indices": np.arange(5),
+            "set_values": np.array([1.0, 0.125, 2.0, 1.5, 0.75]),
+            "queries": np.array([0.0, 1.0, 3.0, _below(5.375)]),
+            "swap_a": np.array([1, 3, 2]),
+            "swap_b": np.array([6, 3, 2]),
         },
     )
     g2 = f.group("sumtree", comment="masses p^alpha of random priorities")
