@@ -29,7 +29,7 @@ nav:
   - Validation: validation.md
   - Performance: performance.md
 
-# Decision and performance fragments are merged into decisions.md and performance.md;
+# Files starting with an underscore are drafts, not pages;
 # the hook is build code, not a page.
 exclude_docs: |
   _*.md

@@ -438,16 +438,9 @@ def test_pending_entries_are_still_pending():
 
 
 def decision_ids() -> set[str]:
-    """IDs of the decisions: anchors of docs/decisions.md, else the fragments' IDs."""
+    """IDs of the decisions: the explicit anchors of docs/decisions.md."""
     merged = DOCS / "decisions.md"
-    if merged.is_file():
-        return set(re.findall(r"""\bid=["']([^"']+)["']""", merged.read_text(encoding="utf-8")))
-    ids: set[str] = set()
-    for frag in DOCS.glob("_decisions_*.md"):
-        text = frag.read_text(encoding="utf-8")
-        ids |= set(re.findall(r"(?m)^\|\s*([A-Z]\d+)\s*\|", text))
-        ids |= set(re.findall(r"(?m)^\*\*([A-Z]\d+)\.", text))
-    return ids
+    return set(re.findall(r"""\bid=["']([^"']+)["']""", merged.read_text(encoding="utf-8")))
 
 
 def test_decision_links_name_existing_decisions():
