@@ -54,8 +54,6 @@ TASK_SHAPES: dict[str, tuple[int, int]] = {
 #: Bytes per double-precision word.
 WORD_BYTES = 8
 
-_SCHEMES = ("uniform", "per", "per+cla", "per+smallest")
-
 
 def _check_int(name: str, v: object, low: int) -> int:
     if isinstance(v, bool | np.bool_) or not isinstance(v, int | np.integer):
@@ -138,9 +136,11 @@ def memory_report(
         Table I rows; ``allocated``: ``nbytes`` of the buffer refcla builds (without
         the lifetime diagnostics) and ``lifetime_nbytes`` of its lifetime tracker.
     """
+    from refcla.schemes import SCHEMES  # the one list of scheme names
+
     obs_dim, act_dim = _check_task(task)
-    if scheme not in _SCHEMES:
-        raise ValueError(f"unknown scheme {scheme!r}; valid schemes: {', '.join(_SCHEMES)}")
+    if scheme not in SCHEMES:
+        raise ValueError(f"unknown scheme {scheme!r}; valid schemes: {', '.join(SCHEMES)}")
     N = _check_int("capacity", capacity, 1)
     S = _check_int("n_segments", n_segments, 1)
     if isinstance(phi, bool) or not isinstance(phi, int | float | np.integer | np.floating):
