@@ -224,6 +224,34 @@ def bench_breakdown(sizes: list[int], repeats: int, block: int = 2000, seed: int
     return rows
 
 
+def floor_against_target(breakdown: list[dict], cycles: list[dict], target: float = 5.0):
+    """The part of a cycle that no Python-side change can remove, against the 5x budget.
+
+    floor = (sample kernel - its dispatch) + (update kernel - its dispatch)
+    + rng.random(64) + the 8 fresh output arrays: the compiled work itself, the Generator
+    draw the API takes as input, and a batch that aliases no other. budget = cpprb / 5.
+    """
+    by_n = {row["N"]: row for row in cycles}
+    out = []
+    for part in breakdown:
+        work = (part["sample kernel"] - part["dispatch, 19 args"]) + (
+            part["update kernel"] - part["dispatch, 11 args"]
+        )
+        floor = work + part["rng.random(64)"] + part["8 output arrays"]
+        row = {"N": part["N"], "compiled_work_us": work, "floor_us": floor}
+        cpprb = by_n.get(part["N"], {}).get("cpprb_us")
+        if cpprb is not None:
+            row["budget_us"] = cpprb / target
+            row["best_possible_speedup"] = cpprb / floor
+        out.append(row)
+        line = f"N = {part['N']:>8,d}   compiled work {work:.2f} us, floor {floor:.2f} us"
+        if cpprb is not None:
+            line += f", {target:g}x budget {cpprb / target:.2f} us"
+            line += f" (best possible {cpprb / floor:.2f}x)"
+        print(line)
+    return out
+
+
 _STARTUP = r"""
 import time
 t0 = time.perf_counter()
@@ -300,6 +328,7 @@ def main() -> None:
     rows = bench_cycles(sizes, repeats=repeats, block=2000)
     print("refcla breakdown (median us per call):")
     breakdown = bench_breakdown([sizes[0], sizes[-1]], repeats=repeats)
+    floors = floor_against_target(breakdown, rows)
     startup = None if args.no_startup else bench_startup(repeats=3)
     print("load average after: " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
     if startup:
@@ -325,6 +354,7 @@ def main() -> None:
         "repeats": repeats,
         "cycles": rows,
         "breakdown_us": breakdown,
+        "floor_vs_5x_budget_us": floors,
         "startup": startup,
         "versions": {
             "python": platform.python_version(),

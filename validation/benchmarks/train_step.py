@@ -7,6 +7,10 @@ reference is the bare work every step must do: one ``DDPG.update`` on a sampled 
 plus one ``env.step``. Blocks of the variants alternate so they see the same machine load;
 each figure is the median over repeats of the mean thread-CPU µs per step in a block.
 
+Two diagnostics run on separate trainers: a training step with the DDPG update replaced
+by random TD errors (what a step costs besides the update, whatever the BLAS), and
+``env.step`` alone.
+
     OPENBLAS_NUM_THREADS=1 python validation/benchmarks/train_step.py [--repeats 7 --block 300]
 
 Targets (issue 5): per+cla ≤ 1.10 × (update + env.step), and per+cla ≤ 1.05 × per.
@@ -74,6 +78,30 @@ def _time_bare(tr: Trainer, block: int, rng: np.random.Generator) -> float:
     return (_clock() - t0) / block * 1e6
 
 
+def _time_without_update(tr: Trainer, block: int) -> float:
+    """A training block with ``DDPG.update`` replaced by random TD errors: everything a
+    step does besides the update (acting, noise, env.step, the replay and CLA work, the
+    bookkeeping). Run on its own trainer, whose agent then never learns."""
+    rng = np.random.default_rng(1)
+    real = tr.agent.update
+    tr.agent.update = lambda batch, weights: np.abs(rng.standard_normal(len(weights)))
+    try:
+        return _time_training(tr, block)
+    finally:
+        tr.agent.update = real
+
+
+def _time_env(tr: Trainer, block: int) -> float:
+    env = tr.env
+    zero = np.zeros(tr.spec.act_dim)
+    env.reset()
+    t0 = _clock()
+    for _ in range(block):
+        if env.step(zero).last():
+            env.reset()
+    return (_clock() - t0) / block * 1e6
+
+
 def main() -> None:
     """Run the benchmark, print a table and write JSON."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -88,6 +116,13 @@ def main() -> None:
         times["per"].append(_time_training(trainers["per"], args.block))
         times["per+cla"].append(_time_training(trainers["per+cla"], args.block))
         times["bare"].append(_time_bare(trainers["per"], args.block, rng))
+    stubs = {s: _trainer(s, 1000, args.dtype) for s in ("per", "per+cla")}
+    for _ in range(args.repeats):
+        for s in ("per", "per+cla"):
+            times.setdefault(f"{s} without update", []).append(
+                _time_without_update(stubs[s], args.block)
+            )
+        times.setdefault("env.step", []).append(_time_env(stubs["per"], args.block))
     med = {k: statistics.median(v) for k, v in times.items()}
     ratio_cla_per = statistics.median(
         [c / p for c, p in zip(times["per+cla"], times["per"], strict=True)]
@@ -101,10 +136,16 @@ def main() -> None:
         ("bare", "update + env.step"),
         ("per", "training step, per"),
         ("per+cla", "training step, per+cla"),
+        ("env.step", "env.step alone"),
+        ("per without update", "per step without update"),
+        ("per+cla without update", "per+cla step without update"),
     ):
         print(f"{label:<28}{med[k]:>10.0f}")
     print(f"per+cla / (update + env.step) = {ratio_cla_bare:.3f}   (target <= 1.10)")
     print(f"per+cla / per                 = {ratio_cla_per:.3f}   (target <= 1.05)")
+    extra = {s: med[f"{s} without update"] - med["env.step"] for s in ("per", "per+cla")}
+    for s, v in extra.items():
+        print(f"{s}: {v:.0f} µs per step beyond update + env.step ({v / med['bare']:.1%} of it)")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(
         json.dumps(
@@ -116,6 +157,7 @@ def main() -> None:
                 "samples_us": times,
                 "ratio_cla_over_bare": ratio_cla_bare,
                 "ratio_cla_over_per": ratio_cla_per,
+                "extra_beyond_update_and_env_us": extra,
                 "load_average": os.getloadavg(),
             },
             indent=2,
