@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     bx.set_title("records per class")
     text = (
         f"refcla ({len(runs)} run{'s' if len(runs) > 1 else ''}, "
-        f"{', '.join(str(s) for s in sorted(set(steps)))} steps):\n"
+        f"{', '.join(f'{s:,}' for s in sorted(set(steps)))} steps):\n"
         f"records {n_rec:,}, swaps {n_swap:,} = {100 * frac:.2f}%\n"
         f"paper: records {PAPER['records']:,}, swaps {PAPER['swaps']:,} = {100 * paper_frac:.2f}%\n"
         f"classes 0-{S // 2 - 1}: {100 * pooled(low):.2f}%, "
