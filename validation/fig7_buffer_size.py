@@ -1,15 +1,19 @@
 r"""Fig. 7: average reward at a fixed episode versus buffer size, PER and PER+CLA (φ = 1, ½, ¼).
 
-For each task (sweeps ``fig7_ip`` and ``fig7_idp``) and each arm (PER, and PER+CLA at
-each φ), the metric of one run is its mean training return over the episodes
-``E − w + 1 .. E`` (``--episode E``, ``--window w``); the plot shows the mean over
-seeds with a 95% bootstrap interval against the buffer size (N, or M for PER). A run
-that ended before episode E (the sweep runs a fixed number of steps, and a good agent
-has long episodes) has no value there; the number of seeds behind each point is in the
-CSV. A second row shows the final evaluation return, which every run has.
+The paper plots the average reward "at a certain episode" without naming it. For each
+task (sweeps ``fig7_ip`` and ``fig7_idp``) and each arm (PER, and PER+CLA at each φ), the
+metric of one run is its mean training return over the episodes ``E − w + 1 .. E``
+(``--window w``, default 50). ``E`` is ``--episode E`` if given, and otherwise the
+smallest number of episodes any finished run of the task reached, so that every run
+has a value there: the sweeps run a fixed number of steps, and an agent that learns
+has long episodes and so fewer of them. The plot shows the mean over seeds with a 95%
+bootstrap interval against the buffer size (N, or M for PER). A second row shows the
+mean deterministic evaluation return over the run (the scalar of Fig. 6, a normalised
+area under the evaluation curve), which does not depend on episode counts; the final
+evaluation return is in the CSV too.
 
 Outputs ``validation/figures/fig7_buffer_size.png`` and ``fig7_buffer_size.csv`` (task,
-arm, capacity, metric, mean, ci_low, ci_high, n_seeds, n_runs).
+arm, capacity, metric, episode, mean, ci_low, ci_high, n_seeds, n_runs).
 """
 
 from __future__ import annotations
@@ -30,8 +34,6 @@ from _common import (
     write_csv,
 )
 
-DEFAULT_EPISODE = {"inverted_pendulum": 40, "inverted_double_pendulum": 100}
-
 
 def arm(scheme: str, phi: str) -> str:
     """Legend name of a (scheme, φ) pair."""
@@ -42,8 +44,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--ip", default=None, help="IP sweep folder (default results/fig7_ip)")
     ap.add_argument("--idp", default=None, help="IDP sweep folder (default results/fig7_idp)")
-    ap.add_argument("--episode", type=int, default=None, help="E (default: 40 IP, 100 IDP)")
-    ap.add_argument("--window", type=int, default=10, help="w episodes averaged up to E")
+    ap.add_argument(
+        "--episode", type=int, default=None, help="E (default: the fewest episodes of any run)"
+    )
+    ap.add_argument("--window", type=int, default=50, help="w episodes averaged up to E")
     args = ap.parse_args(argv)
     folders = {
         "inverted_pendulum": Path(args.ip) if args.ip else results_dir("fig7_ip"),
@@ -57,12 +61,15 @@ def main(argv: list[str] | None = None) -> int:
     markers = {"PER": "s"}
     rows = []
     for col, (task, folder) in enumerate(folders.items()):
-        E = args.episode or DEFAULT_EPISODE.get(task, 50)
-        w = min(args.window, E)
         runs = done_runs(folder)
         returns: dict = {}
         for e in read_csv(folder / "episodes.csv"):
             returns.setdefault(e["run_id"], []).append(float(e["return"]))
+        evals: dict = {}
+        for e in read_csv(folder / "eval.csv"):
+            evals.setdefault(e["run_id"], []).append(float(e["mean_return"]))
+        E = args.episode or min(len(returns.get(r["run_id"], [])) for r in runs)
+        w = min(args.window, E)
         groups: dict = {}
         for r in runs:
             groups.setdefault(arm(r["scheme"], r["phi"]), {}).setdefault(
@@ -76,7 +83,11 @@ def main(argv: list[str] | None = None) -> int:
         for name in order:
             caps = sorted(groups[name])
             all_caps |= set(caps)
-            for metric, ax in (("episode_return", axes[0, col]), ("final_eval", axes[1, col])):
+            for metric, ax in (
+                ("episode_return", axes[0, col]),
+                ("mean_eval", axes[1, col]),
+                ("final_eval", None),
+            ):
                 means, los, his = [], [], []
                 for cap in caps:
                     rs = groups[name][cap]
@@ -86,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
                             for r in rs
                             if len(returns.get(r["run_id"], [])) >= E
                         ]
+                    elif metric == "mean_eval":
+                        vals = [float(np.mean(evals[r["run_id"]])) for r in rs]
                     else:
                         vals = [float(r["final_eval_return"]) for r in rs]
                     n_seed_set.add(len(rs))
@@ -103,6 +116,7 @@ def main(argv: list[str] | None = None) -> int:
                             arm=name,
                             capacity=cap,
                             metric=metric,
+                            episode=E if metric == "episode_return" else "",
                             mean=m,
                             ci_low=lo,
                             ci_high=hi,
@@ -110,6 +124,8 @@ def main(argv: list[str] | None = None) -> int:
                             n_runs=len(rs),
                         )
                     )
+                if ax is None:
+                    continue
                 means, los, his = map(np.array, (means, los, his))
                 line = ax.plot(caps, means, marker=markers.get(name, "o"), lw=1.6, label=name)[0]
                 ax.fill_between(caps, los, his, color=line.get_color(), alpha=0.15, lw=0)
@@ -118,8 +134,8 @@ def main(argv: list[str] | None = None) -> int:
         top, bottom = axes[0, col], axes[1, col]
         top.set_title(f"{title}: return at episodes {E - w + 1}-{E} ({seeds} seeds per point)")
         top.set_ylabel(f"mean training return, episodes {E - w + 1}-{E}")
-        bottom.set_title(f"{title}: final evaluation return ({seeds} seeds per point)")
-        bottom.set_ylabel("deterministic evaluation return")
+        bottom.set_title(f"{title}: mean evaluation return over the run ({seeds} seeds per point)")
+        bottom.set_ylabel("deterministic evaluation return, run mean")
         for ax in (top, bottom):
             ax.set_xscale("log")
             ax.set_xticks(sorted(all_caps))
@@ -130,7 +146,18 @@ def main(argv: list[str] | None = None) -> int:
     fig.suptitle("Fig. 7: reward versus buffer size, mean with 95% bootstrap interval", y=1.0)
     fig.tight_layout()
     path = save(fig, "fig7_buffer_size")
-    cols = ["task", "arm", "capacity", "metric", "mean", "ci_low", "ci_high", "n_seeds", "n_runs"]
+    cols = [
+        "task",
+        "arm",
+        "capacity",
+        "metric",
+        "episode",
+        "mean",
+        "ci_low",
+        "ci_high",
+        "n_seeds",
+        "n_runs",
+    ]
     write_csv(FIGURES / "fig7_buffer_size.csv", rows, cols)
     print(f"wrote {path} and fig7_buffer_size.csv")
     for r in rows:
