@@ -132,10 +132,12 @@ def main(argv: list[str] | None = None) -> int:
         title = TASK_TITLES.get(task, task)
         seeds = "/".join(str(n) for n in sorted(n_seed_set))
         top, bottom = axes[0, col], axes[1, col]
-        top.set_title(f"{title}: return at episodes {E - w + 1}-{E} ({seeds} seeds per point)")
+        steps = "/".join(f"{n:,}" for n in sorted({int(r["steps"]) for r in runs}))
+        head = f"{title} ({seeds} seeds per point, {steps} steps per run)"
+        top.set_title(f"{head}\ntraining return, mean of episodes {E - w + 1}-{E}")
         top.set_ylabel(f"mean training return, episodes {E - w + 1}-{E}")
-        bottom.set_title(f"{title}: mean evaluation return over the run ({seeds} seeds per point)")
-        bottom.set_ylabel("deterministic evaluation return, run mean")
+        bottom.set_title(f"{head}\nmean deterministic evaluation return over the run")
+        bottom.set_ylabel("evaluation return, run mean")
         for ax in (top, bottom):
             ax.set_xscale("log")
             ax.set_xticks(sorted(all_caps))
