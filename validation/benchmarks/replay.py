@@ -158,6 +158,26 @@ def _nothing_kernels():
     return nothing19, nothing11
 
 
+def _compiled_cycles():
+    """A Numba loop running the sample and update kernels back to back over a block: the
+    compiled work of the cycle, in the cycle's own cache state, with no Python in it."""
+    from numba import njit
+
+    from refcla.replay import replay_sample, replay_update
+
+    @njit
+    def cycles(sums, mins, size, uniforms, beta, glob, obs, act, rew, nxt, done,
+               idx, w, prob, o_obs, o_act, o_rew, o_nxt, o_done,
+               p, max_p, alpha, eps, m_max, n_filled, tds):  # fmt: skip
+        for i in range(uniforms.shape[0]):
+            replay_sample(sums, mins, size, uniforms[i], beta, glob, obs, act, rew, nxt, done,
+                          idx, w, prob, o_obs, o_act, o_rew, o_nxt, o_done)  # fmt: skip
+            replay_update(sums, mins, size, p, max_p, alpha, eps, m_max, n_filled, idx, tds[i])
+        return 0
+
+    return cycles
+
+
 def _parts(buf, g, uniforms, batches, tds):
     """The pieces of one cycle, each a function of the block position i."""
     from refcla.replay import replay_sample, replay_update
@@ -210,6 +230,19 @@ def bench_breakdown(sizes: list[int], repeats: int, block: int = 2000, seed: int
         tds = np.abs(rng.normal(size=(block, K)))
         batches = [buf.sample(K, g, BETA) for _ in range(block)]
         row = {"N": n}
+        out = buf._draw(uniforms[0], BETA)
+        outs = (out.indices, out.weights, out.probabilities, out.obs, out.act, out.rew)
+        outs = outs + (out.next_obs, out.done)
+        pre, store, upd = buf._sample_args, buf._store, buf._update_args
+        cycles = _compiled_cycles()
+        args = (*pre, uniforms, BETA, False, *store, *outs, *upd[3:], buf.size, tds)
+        cycles(*args)
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            cycles(*args)
+            times.append((time.perf_counter() - t0) / block * 1e6)
+        row["compiled cycle"] = statistics.median(times)
         for name, f in _parts(buf, g, uniforms, batches, tds).items():
             f(0)
             times = []
@@ -227,16 +260,15 @@ def bench_breakdown(sizes: list[int], repeats: int, block: int = 2000, seed: int
 def floor_against_target(breakdown: list[dict], cycles: list[dict], target: float = 5.0):
     """The part of a cycle that no Python-side change can remove, against the 5x budget.
 
-    floor = (sample kernel - its dispatch) + (update kernel - its dispatch)
-    + rng.random(64) + the 8 fresh output arrays: the compiled work itself, the Generator
-    draw the API takes as input, and a batch that aliases no other. budget = cpprb / 5.
+    floor = compiled cycle (the sample and update kernels run back to back from a Numba
+    loop, in the cache state of a real cycle) + rng.random(64) + the 8 fresh output
+    arrays: the compiled work itself, the Generator draw the API takes as input, and a
+    batch that aliases no other. budget = cpprb / 5.
     """
     by_n = {row["N"]: row for row in cycles}
     out = []
     for part in breakdown:
-        work = (part["sample kernel"] - part["dispatch, 19 args"]) + (
-            part["update kernel"] - part["dispatch, 11 args"]
-        )
+        work = part["compiled cycle"]
         floor = work + part["rng.random(64)"] + part["8 output arrays"]
         row = {"N": part["N"], "compiled_work_us": work, "floor_us": floor}
         cpprb = by_n.get(part["N"], {}).get("cpprb_us")
