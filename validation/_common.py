@@ -87,6 +87,15 @@ def read_csv(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+def column_by_run(path: Path, column: str) -> dict[str, list[float]]:
+    """One numeric column of a tidy table (``episodes.csv``, ``eval.csv``) per run, in
+    file order: ``{run_id: [value, ...]}``."""
+    out: dict[str, list[float]] = {}
+    for row in read_csv(path):
+        out.setdefault(row["run_id"], []).append(float(row[column]))
+    return out
+
+
 def read_json(path: Path) -> dict:
     """A JSON file as a dict."""
     return json.loads(Path(path).read_text())

@@ -26,9 +26,9 @@ from _common import (
     FIGURES,
     TASK_TITLES,
     bootstrap_ci,
+    column_by_run,
     done_runs,
     pyplot,
-    read_csv,
     results_dir,
     save,
     write_csv,
@@ -62,12 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for col, (task, folder) in enumerate(folders.items()):
         runs = done_runs(folder)
-        returns: dict = {}
-        for e in read_csv(folder / "episodes.csv"):
-            returns.setdefault(e["run_id"], []).append(float(e["return"]))
-        evals: dict = {}
-        for e in read_csv(folder / "eval.csv"):
-            evals.setdefault(e["run_id"], []).append(float(e["mean_return"]))
+        returns = column_by_run(folder / "episodes.csv", "return")
+        evals = column_by_run(folder / "eval.csv", "mean_return")
         E = args.episode or min(len(returns.get(r["run_id"], [])) for r in runs)
         w = min(args.window, E)
         groups: dict = {}

@@ -179,15 +179,18 @@ def _compiled_cycles():
 
 
 def _parts(buf, g, uniforms, batches, tds):
-    """The pieces of one cycle, each a function of the block position i."""
+    """The pieces of one cycle, each a function that runs them over the whole block."""
     from refcla.replay import replay_sample, replay_update
 
     nothing19, nothing11 = _nothing_kernels()
+    cycles = _compiled_cycles()
     out = buf._draw(uniforms[0], BETA)
     outs = (out.indices, out.weights, out.probabilities, out.obs, out.act, out.rew)
     outs = outs + (out.next_obs, out.done)
     pre, store, upd = buf._sample_args, buf._store, buf._update_args
+    cycle_args = (*pre, uniforms, BETA, False, *store, *outs, *upd[3:], buf.size, tds)
     row_obs, row_act = np.full(OBS_DIM, 0.25), np.full(ACT_DIM, -0.5)
+    block = uniforms.shape[0]
 
     def alloc(i):
         e = np.empty
@@ -202,16 +205,28 @@ def _parts(buf, g, uniforms, batches, tds):
             e(K, np.bool_),
         )
 
+    def each(f):
+        def run():
+            for i in range(block):
+                f(i)
+
+        return run
+
     return {
-        "rng.random(64)": lambda i: g.random(K),
-        "8 output arrays": alloc,
-        "dispatch, 19 args": lambda i: nothing19(*pre, uniforms[i], BETA, False, *store, *outs),
-        "sample kernel": lambda i: replay_sample(*pre, uniforms[i], BETA, False, *store, *outs),
-        "sample()": lambda i: buf.sample(K, g, BETA),
-        "dispatch, 11 args": lambda i: nothing11(*upd, buf.size, batches[i].indices, tds[i]),
-        "update kernel": lambda i: replay_update(*upd, buf.size, batches[i].indices, tds[i]),
-        "update_priorities()": lambda i: buf.update_priorities(batches[i].indices, tds[i]),
-        "add()": lambda i: buf.add(row_obs, row_act, 0.5, row_obs, False),
+        "compiled cycle": lambda: cycles(*cycle_args),
+        "rng.random(64)": each(lambda i: g.random(K)),
+        "8 output arrays": each(alloc),
+        "dispatch, 19 args": each(
+            lambda i: nothing19(*pre, uniforms[i], BETA, False, *store, *outs)
+        ),
+        "sample kernel": each(
+            lambda i: replay_sample(*pre, uniforms[i], BETA, False, *store, *outs)
+        ),
+        "sample()": each(lambda i: buf.sample(K, g, BETA)),
+        "dispatch, 11 args": each(lambda i: nothing11(*upd, buf.size, batches[i].indices, tds[i])),
+        "update kernel": each(lambda i: replay_update(*upd, buf.size, batches[i].indices, tds[i])),
+        "update_priorities()": each(lambda i: buf.update_priorities(batches[i].indices, tds[i])),
+        "add()": each(lambda i: buf.add(row_obs, row_act, 0.5, row_obs, False)),
     }
 
 
@@ -219,7 +234,8 @@ def bench_breakdown(sizes: list[int], repeats: int, block: int = 2000, seed: int
     """Where one refcla cycle spends its time: the parts timed one by one (median µs).
 
     ``dispatch`` is a Numba function that does nothing, called with the same arguments as
-    the kernel: the cost of crossing from Python into compiled code.
+    the kernel: the cost of crossing from Python into compiled code. ``compiled cycle``
+    runs both kernels from a Numba loop (:func:`_compiled_cycles`).
     """
     rng = np.random.default_rng(seed)
     rows = []
@@ -230,26 +246,12 @@ def bench_breakdown(sizes: list[int], repeats: int, block: int = 2000, seed: int
         tds = np.abs(rng.normal(size=(block, K)))
         batches = [buf.sample(K, g, BETA) for _ in range(block)]
         row = {"N": n}
-        out = buf._draw(uniforms[0], BETA)
-        outs = (out.indices, out.weights, out.probabilities, out.obs, out.act, out.rew)
-        outs = outs + (out.next_obs, out.done)
-        pre, store, upd = buf._sample_args, buf._store, buf._update_args
-        cycles = _compiled_cycles()
-        args = (*pre, uniforms, BETA, False, *store, *outs, *upd[3:], buf.size, tds)
-        cycles(*args)
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            cycles(*args)
-            times.append((time.perf_counter() - t0) / block * 1e6)
-        row["compiled cycle"] = statistics.median(times)
-        for name, f in _parts(buf, g, uniforms, batches, tds).items():
-            f(0)
+        for name, run in _parts(buf, g, uniforms, batches, tds).items():
+            run()  # compile, warm
             times = []
             for _ in range(repeats):
                 t0 = time.perf_counter()
-                for i in range(block):
-                    f(i)
+                run()
                 times.append((time.perf_counter() - t0) / block * 1e6)
             row[name] = statistics.median(times)
         rows.append(row)

@@ -111,7 +111,8 @@ def main() -> None:
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     trainers = {s: _trainer(s, 1000, args.dtype) for s in ("per", "per+cla")}
-    times: dict[str, list[float]] = {"per": [], "per+cla": [], "bare": []}
+    variants = ("per", "per+cla", "bare", "per without update", "per+cla without update")
+    times: dict[str, list[float]] = {k: [] for k in (*variants, "env.step")}
     for _ in range(args.repeats):
         times["per"].append(_time_training(trainers["per"], args.block))
         times["per+cla"].append(_time_training(trainers["per+cla"], args.block))
@@ -119,10 +120,8 @@ def main() -> None:
     stubs = {s: _trainer(s, 1000, args.dtype) for s in ("per", "per+cla")}
     for _ in range(args.repeats):
         for s in ("per", "per+cla"):
-            times.setdefault(f"{s} without update", []).append(
-                _time_without_update(stubs[s], args.block)
-            )
-        times.setdefault("env.step", []).append(_time_env(stubs["per"], args.block))
+            times[f"{s} without update"].append(_time_without_update(stubs[s], args.block))
+        times["env.step"].append(_time_env(stubs["per"], args.block))
     med = {k: statistics.median(v) for k, v in times.items()}
     ratio_cla_per = statistics.median(
         [c / p for c, p in zip(times["per+cla"], times["per"], strict=True)]
