@@ -167,7 +167,7 @@ def bench_buffers(n: int, repeats: int, block: int, rng: np.random.Generator) ->
     # Blocks of SUB calls (a few hundred microseconds): a block that the scheduler
     # interrupts (milliseconds on a shared machine) is then an outlier, not the median.
     t_per, t_cla, t_cyc_per, t_cyc_cla = [], [], [], []
-    g = {id(per): np.random.default_rng(2), id(cla_buf): np.random.default_rng(2)}
+    cycle_rngs = (np.random.default_rng(2), np.random.default_rng(2))
     for r in range(repeats * (block // SUB)):
         part = range((r * SUB) % block, (r * SUB) % block + SUB)
         for buf, idxs, out in ((per, batches_per, t_per), (cla_buf, batches_cla, t_cla)):
@@ -175,8 +175,7 @@ def bench_buffers(n: int, repeats: int, block: int, rng: np.random.Generator) ->
             for b in part:
                 buf.update_priorities(idxs[b], tds[b])
             out.append((time.perf_counter() - t0) / SUB)
-        for buf, out in ((per, t_cyc_per), (cla_buf, t_cyc_cla)):
-            gb = g[id(buf)]
+        for buf, out, gb in zip((per, cla_buf), (t_cyc_per, t_cyc_cla), cycle_rngs, strict=True):
             t0 = time.perf_counter()
             for b in part:
                 buf.update_priorities(buf.sample(K, gb, 0.4).indices, tds[b])
