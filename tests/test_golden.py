@@ -30,7 +30,7 @@ from refcla.golden.format import (
     load_schema,
     validate,
 )
-from refcla.golden.generate import GENERATORS, generate
+from refcla.golden.generate import GENERATORS, generate, regeneration_drift
 from refcla.golden.runner import compare, load_cases, run_cases
 from refcla.golden.verify import check_adapter, verify, verify_manifest
 
@@ -83,22 +83,74 @@ SLOW = os.environ.get("REFCLA_GOLDEN_SLOW") == "1"
 _SLOW_UNITS = {p.stem for p in SHIPPED if _doc(p).get("slow")}
 
 
-def test_regenerating_gives_byte_identical_files(tmp_path):
+def _shipped_versions() -> dict:
+    stamps = {json.dumps(_doc(p)["generator_versions"], sort_keys=True) for p in SHIPPED}
+    assert len(stamps) == 1, "the shipped files carry different generator_versions"
+    return json.loads(stamps.pop())
+
+
+def test_regenerating_reproduces_the_shipped_files(tmp_path):
     # The slow (end-to-end) file is regenerated only with REFCLA_GOLDEN_SLOW=1; otherwise
-    # the shipped copy stands in for it, so that the manifest can be compared too.
+    # the shipped copy stands in for it, so that the manifest can be compared too. The
+    # regeneration is stamped with the shipped versions, so that only content can differ.
     units = [u for u in GENERATORS if SLOW or u not in _SLOW_UNITS]
     for u in set(GENERATORS) - set(units):
         shutil.copy(data_dir() / f"{u}.json", tmp_path / f"{u}.json")
-    generate(tmp_path, units)
-    installed = library_versions()
-    for path in [*SHIPPED, data_dir() / "MANIFEST.json"]:
-        new = tmp_path / path.name
-        assert new.is_file(), f"{path.name} not regenerated"
-        if path.name != "MANIFEST.json" and _doc(path)["generator_versions"] != installed:
-            pytest.skip(f"{path.name} was generated with other library versions")
-        assert new.read_bytes() == path.read_bytes(), f"{path.name} differs from a regeneration"
+    shipped = _shipped_versions()
+    generate(tmp_path, units, versions=shipped)
     extra = {p.name for p in tmp_path.iterdir()} - {p.name for p in data_dir().iterdir()}
-    assert not extra
+    same_versions = library_versions() == shipped
+    if os.environ.get("REFCLA_PINNED") == "1":  # .ci/run's pinned pass: bytes, not rounding
+        assert same_versions, f"pinned install {library_versions()} != shipped {shipped}"
+    drift = regeneration_drift(data_dir(), tmp_path, ran_with=library_versions())
+    allowed = {"identical"} if same_versions else {"identical", "within tolerance"}
+    assert {name: v for name, v in drift.items() if v not in allowed} == {}
+    if all(v == "identical" for v in drift.values()):
+        assert not extra
+        manifest = data_dir() / "MANIFEST.json"
+        assert (tmp_path / "MANIFEST.json").read_bytes() == manifest.read_bytes()
+
+
+def _toleranced_float_output() -> tuple[str, dict, int, int, str]:
+    """A shipped case with a float tolerance and a float64 output: (file, doc, g, t, key)."""
+    for path in SHIPPED:
+        doc = _doc(path)
+        for g, group in enumerate(doc["testGroups"]):
+            for t, test in enumerate(group["tests"]):
+                if test["rtol"] <= 0 or "npy" in json.dumps(test["expected"]):
+                    continue
+                for key, value in test["expected"].items():
+                    if isinstance(value, dict) and value.get("dtype") == "float64":
+                        return path.name, doc, g, t, key
+    raise AssertionError("no shipped case with a float tolerance")
+
+
+def test_regeneration_drift_tells_rounding_from_a_changed_generator(tmp_path):
+    name, doc, g, t, key = _toleranced_float_output()
+    new = tmp_path / "new"
+    new.mkdir()
+    test = doc["testGroups"][g]["tests"][t]
+    original = test["expected"][key]
+    x = decode(original)
+    stamp = doc["generator_versions"]
+
+    def drift(scale: float, versions: dict) -> str:
+        doc["generator_versions"] = versions
+        test["expected"][key] = encode(x + scale * (test["atol"] + test["rtol"] * np.abs(x)))
+        (new / name).write_text(dumps(doc), encoding="utf-8")
+        return regeneration_drift(data_dir(), new)[name]
+
+    other = {**stamp, "numpy": "0.0.0"}
+    # A rounding difference inside the tolerance, under other versions: accepted.
+    assert drift(0.25, other) == "within tolerance"
+    # The same difference under the same versions is a change of the generator.
+    assert "versions agree" in drift(0.25, stamp)
+    # Outside the tolerance, or a changed input, is reported whatever the versions.
+    assert drift(4.0, other).startswith("tcId ")
+    test["comment"] += " (edited)"
+    assert "case content differs" in drift(0.0, other)
+    other_file = next(p.name for p in SHIPPED if p.name != name)
+    assert regeneration_drift(data_dir(), new)[other_file] == "not regenerated"
 
 
 @pytest.mark.slow
@@ -400,7 +452,11 @@ def test_cli_verify_generate_and_check(tmp_path, capsys):
     args = parser.parse_args(["golden", "generate", "--out", str(tmp_path), "--units", "beta"])
     assert args.func(args) == 0
     assert "wrote beta.json" in capsys.readouterr().out
-    assert (tmp_path / "beta.json").read_bytes() == (data_dir() / "beta.json").read_bytes()
+    # Same case content as the shipped file; only the version stamp may differ.
+    fresh, shipped = _doc(tmp_path / "beta.json"), _doc(data_dir() / "beta.json")
+    assert fresh.pop("generator_versions") == library_versions()
+    shipped.pop("generator_versions")
+    assert fresh == shipped
     args = parser.parse_args(
         ["golden", "check", "--adapter", BROKEN, "--units", "sumtree", "--json"]
     )

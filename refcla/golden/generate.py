@@ -5,6 +5,14 @@ writes them in canonical JSON, their sidecars, and ``MANIFEST.json`` with the sh
 every file (the schemas included). The output is byte-deterministic: regenerating into
 an empty folder with the same library versions reproduces the shipped ``data/`` exactly,
 which CI checks.
+
+A fresh install may resolve newer releases of NumPy, Numba or MuJoCo than the ones the
+shipped files were made with (``generator_versions``; the exact set is pinned in
+``constraints/golden.txt``). :func:`regeneration_drift` then tells a real change of the
+generators apart from a dependency's rounding: every file's case content (inputs, flags,
+tolerances, comments) must be identical, and each expected output must agree within its
+case's own tolerance; byte identity is demanded only where the versions agree
+(decision G19).
 """
 
 from __future__ import annotations
@@ -16,7 +24,13 @@ from pathlib import Path
 from refcla.golden.build import GENERATED_BY, CaseFile, library_versions
 from refcla.golden.format import MANIFEST_SCHEMA, dumps, schema_dir, sha256_file
 
-__all__ = ["GENERATORS", "generate", "build_manifest", "available_units"]
+__all__ = [
+    "GENERATORS",
+    "generate",
+    "build_manifest",
+    "available_units",
+    "regeneration_drift",
+]
 
 #: unit -> "module:function" of its generator, in the order the files are written.
 GENERATORS: dict[str, str] = {
@@ -73,12 +87,17 @@ def build_manifest(folder: Path) -> dict:
 
 
 def generate(
-    out: str | Path, units: Iterable[str] | None = None, log: Callable | None = None
+    out: str | Path,
+    units: Iterable[str] | None = None,
+    log: Callable | None = None,
+    versions: dict[str, str] | None = None,
 ) -> list[Path]:
     """Write the case files of ``units`` (default: all) and ``MANIFEST.json`` into ``out``.
 
     Returns the paths written. Existing files of other units in ``out`` are left alone
-    (and listed in the manifest).
+    (and listed in the manifest). ``versions`` is the ``generator_versions`` stamp
+    (default: the installed :func:`~refcla.golden.build.library_versions`); passing the
+    shipped files' stamp lets a regeneration be compared with them byte for byte.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -86,7 +105,7 @@ def generate(
     unknown = [u for u in names if u not in GENERATORS]
     if unknown:
         raise ValueError(f"unknown units {unknown}; known: {list(GENERATORS)}")
-    versions = library_versions()
+    versions = library_versions() if versions is None else dict(versions)
     written = []
     for unit in names:
         case_file = _builder(GENERATORS[unit])()
@@ -103,3 +122,61 @@ def generate(
     manifest.write_text(dumps(build_manifest(out)), encoding="utf-8")
     written.append(manifest)
     return written
+
+
+def _without_expected(doc: dict) -> dict:
+    """The case content of a file: everything but the stamp and the expected outputs."""
+    body = {k: v for k, v in doc.items() if k != "generator_versions"}
+    body["testGroups"] = [
+        {**g, "tests": [{k: v for k, v in t.items() if k != "expected"} for t in g["tests"]]}
+        for g in doc["testGroups"]
+    ]
+    return body
+
+
+def regeneration_drift(
+    shipped: str | Path, regenerated: str | Path, ran_with: dict[str, str] | None = None
+) -> dict[str, str]:
+    """Compare the case files of ``regenerated`` with those of ``shipped``, file by file.
+
+    ``ran_with`` is the library versions the regeneration ran under (default: the
+    regenerated file's own ``generator_versions``; pass the installed versions when the
+    regeneration was stamped with the shipped ones). Returns ``{file name: verdict}``
+    for every ``*.json`` case file of ``shipped``: ``"identical"`` (same bytes),
+    ``"within tolerance"`` (same case content, every expected output within its case's
+    ``atol``/``rtol``, and the library versions differ) or a one-line reason why the
+    regeneration disagrees. The manifest is left out: it only hashes these files.
+    """
+    import json
+
+    from refcla.golden.runner import compare, load_cases
+
+    shipped, regenerated = Path(shipped), Path(regenerated)
+    verdicts: dict[str, str] = {}
+    for old in sorted(shipped.glob("*.json")):
+        if old.name == "MANIFEST.json":
+            continue
+        new = regenerated / old.name
+        if not new.is_file():
+            verdicts[old.name] = "not regenerated"
+            continue
+        if new.read_bytes() == old.read_bytes():
+            verdicts[old.name] = "identical"
+            continue
+        a = json.loads(old.read_text(encoding="utf-8"))
+        b = json.loads(new.read_text(encoding="utf-8"))
+        versions = b.get("generator_versions") if ran_with is None else ran_with
+        if a.get("generator_versions") == versions:
+            verdicts[old.name] = "differs although the library versions agree"
+            continue
+        if _without_expected(a) != _without_expected(b):
+            verdicts[old.name] = "case content differs (inputs, flags, tolerances or comments)"
+            continue
+        verdict = "within tolerance"
+        for ca, cb in zip(load_cases([old]), load_cases([new]), strict=True):
+            m = compare(ca.expected, cb.expected, ca.atol, ca.rtol)
+            if m is not None:
+                verdict = f"tcId {ca.tc_id}: {m.describe()}"
+                break
+        verdicts[old.name] = verdict
+    return verdicts

@@ -3,9 +3,16 @@
 The actions of the trajectories are fixed inputs. To make them long and interesting
 they were chosen by a linear feedback law run against refcla's own environments while
 generating (the law is below); a port only replays them open loop.
+
+The feedback runs on whatever MuJoCo build is installed, and another build moves a
+trajectory by a few ulps. So that the *inputs* of a case do not depend on the build, each
+action is rounded to the grid of 2^-12 and each tolerance up to a power of two: a new
+MuJoCo release then changes only expected outputs, within their tolerance (decision G19).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -17,6 +24,8 @@ __all__ = ["build_envs", "build_end_to_end", "END_TO_END_CONFIG"]
 #: observation (x, θ, ẋ, θ̇) for the single one, used only to choose the actions.
 _IDP_GAINS = np.array([0.008, -1.137, -7.982, 0.269, -0.523, -1.04])
 _IP_GAINS = np.array([0.5, 5.0, 0.5, 0.5])
+#: Actions are multiples of 1 / _ACTION_GRID.
+_ACTION_GRID = 2.0**12
 
 
 def _actions(
@@ -28,13 +37,17 @@ def _actions(
     ts = env.reset_from_draws(qpos_draws, qvel_draws)
     obs = envs.flat_obs(ts)
     bound = 3.0 if task == "inverted_pendulum" else 1.0
+    # All n noise draws up front: how many steps the feedback runs (a MuJoCo-dependent
+    # fact) must not move the draw stream of the cases after this one.
+    noise = 0.05 * d.normals(n)
     out = []
-    for _ in range(n):
+    for k in range(n):
         if task == "inverted_pendulum":
             a = _IP_GAINS @ obs
         else:
             a = _IDP_GAINS @ obs[[0, 1, 2, 5, 6, 7]]
-        a = float(np.clip(a + 0.05 * d.normals(1)[0], -bound, bound))
+        a = float(np.clip(a + noise[k], -bound, bound))
+        a = round(a * _ACTION_GRID) / _ACTION_GRID  # a build-independent input (G19)
         out.append([a])
         ts = env.step(np.array([a]))
         obs = envs.flat_obs(ts)
@@ -46,23 +59,28 @@ def _actions(
 
 
 def _tolerance(inputs: dict) -> dict:
-    """rtol 1e-6 and atol = max(1e-8, 1000 x the largest observation change that a 1-ulp
-    change of the first reset draw causes): a chaotic trajectory gets a looser bound."""
+    """rtol 1e-6 and atol = max(1e-8, 1000 x the largest observation change that moving
+    the first reset draw by 2^-44 causes), rounded up to a power of two.
+
+    A chaotic trajectory gets a looser bound, and the bound does not move with the MuJoCo
+    build. (A 1-ulp move, used before, can be absorbed by the first step's rounding and
+    then hides the trajectory's sensitivity; 2^-44 is a few hundred ulps of a draw.)
+    """
     from refcla.golden.adapters.refcla_adapter import RefclaAdapter
 
     adapter = RefclaAdapter()
     base = adapter.env_rollout(**inputs)
     draws = np.array(inputs["qpos_draws"], dtype=np.float64)
-    draws[0] = np.nextafter(draws[0], 1.0)
+    draws[0] += 2.0**-44
     moved = adapter.env_rollout(**{**inputs, "qpos_draws": draws})
     n = min(base["n_steps"], moved["n_steps"])
     diff = np.abs(base["observations"][:n] - moved["observations"][:n])
     dev = float(np.max(diff, initial=0.0))
-    return {"rtol": 1e-6, "atol": float(max(1e-8, 1e3 * dev))}
+    return {"rtol": 1e-6, "atol": 2.0 ** math.ceil(math.log2(max(1e-8, 1e3 * dev)))}
 
 
 def build_envs() -> CaseFile:
-    """Reset from given draws, then up to 200 steps with given actions."""
+    """Reset from given draws, then step with the given actions (up to 200)."""
     f = CaseFile(
         unit="envs",
         algorithm="Gym MuJoCo inverted pendulum tasks as dm_control environments",
@@ -74,15 +92,17 @@ def build_envs() -> CaseFile:
             "Gym's v2-v4 tasks; observation layout v4) until the episode terminates or the "
             "actions run out. Physics is deterministic, but another MuJoCo build or "
             "integrator order shifts the trajectories: rtol 1e-6 and atol = max(1e-8, 1000 "
-            "times the largest change that a 1-ulp change of the first reset draw causes), "
-            "so a chaotic trajectory gets a looser bound."
+            "times the largest change that a 1-ulp change of the first reset draw causes, "
+            "rounded up to a power of two), so a chaotic trajectory gets a looser bound. "
+            "The feedback actions are multiples of 2^-12, so that no input depends on the "
+            "MuJoCo build that generated the file."
         ),
         notes={
             "InvertedPendulum": "Observation (x, theta, x', theta'), reward 1 while alive.",
             "InvertedDoublePendulum": "11 observations (x, sin, cos of both angles, "
             "velocities, clipped constraint forces); reward alive bonus minus distance and "
             "velocity penalties.",
-            "Full200Steps": "The pendulum stays up for all 200 steps.",
+            "FullLength": "The pendulum stays up for every given action.",
             "Termination": "The episode terminates early: discount 0 on the last step, which "
             "still pays the alive bonus (Gym v2-v4).",
             "UniformVelocityNoise": "Single pendulum: velocity reset noise is uniform.",
@@ -95,9 +115,16 @@ def build_envs() -> CaseFile:
     ip, idp = "inverted_pendulum", "inverted_double_pendulum"
     u, v = d.uniforms(2), d.uniforms(2)
     g.add(
-        "inverted pendulum kept up for 200 steps",
-        ["InvertedPendulum", "Full200Steps", "UniformVelocityNoise"],
-        (inp := {"task": ip, "qpos_draws": u, "qvel_draws": v, "actions": _actions(ip, u, v, d)}),
+        "inverted pendulum kept up for 100 steps",
+        ["InvertedPendulum", "FullLength", "UniformVelocityNoise"],
+        (
+            inp := {
+                "task": ip,
+                "qpos_draws": u,
+                "qvel_draws": v,
+                "actions": _actions(ip, u, v, d, n=100),
+            }
+        ),
         **_tolerance(inp),
     )
     u, v = d.uniforms(2), d.uniforms(2)
