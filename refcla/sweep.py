@@ -442,12 +442,12 @@ def train_run(config: dict, out: str | os.PathLike) -> dict:
 
     Resumes from ``out/checkpoint.pkl`` when it is a valid checkpoint of the same config.
     """
-    from refcla.train import CheckpointError, TrainConfig, Trainer
+    from refcla.train import CHECKPOINT_NAME, CheckpointError, TrainConfig, Trainer
 
     cfg = TrainConfig.from_dict(config)
     out = Path(out)
     trainer = None
-    checkpoint = out / "checkpoint.pkl"
+    checkpoint = out / CHECKPOINT_NAME
     if checkpoint.exists():
         try:
             resumed = Trainer.resume(checkpoint)

@@ -57,6 +57,7 @@ from refcla import __version__
 
 __all__ = [
     "CheckpointError",
+    "CHECKPOINT_NAME",
     "DivergenceError",
     "TrainConfig",
     "Trainer",
@@ -187,6 +188,9 @@ class TrainConfig:
 
 
 _PENDULUM_TASKS = ("inverted_pendulum", "inverted_double_pendulum")
+
+#: File name of a run folder's checkpoint (the sweep runner resumes from it too).
+CHECKPOINT_NAME = "checkpoint.pkl"
 
 #: Default buffer size per task when ``capacity`` is not given.
 DEFAULT_CAPACITY = {"inverted_pendulum": 1_000, "inverted_double_pendulum": 669}
@@ -485,7 +489,7 @@ class Trainer:
                 if out_dir is not None and c.checkpoint_every and self.t >= self.next_checkpoint:
                     while self.next_checkpoint <= self.t:
                         self.next_checkpoint += c.checkpoint_every
-                    self.save(out_dir / "checkpoint.pkl")
+                    self.save(out_dir / CHECKPOINT_NAME)
         except DivergenceError as exc:
             if out_dir is not None:
                 (out_dir / "diverged.txt").write_text(str(exc) + "\n")
@@ -500,7 +504,7 @@ class Trainer:
         if out_dir is not None:
             self.write_results(out_dir, summary)
             if c.checkpoint_every:
-                self.save(out_dir / "checkpoint.pkl")
+                self.save(out_dir / CHECKPOINT_NAME)
         return summary
 
     def summary(self) -> dict:
