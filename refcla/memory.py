@@ -26,18 +26,25 @@ This accounting describes the algorithm, not this program. ``memory_report`` als
 gives, separately, the bytes refcla really allocates for such a buffer (``nbytes``: the
 float64 or float32 arrays, the done flags, the priorities, the sum and min trees, and
 for CLA its lists and work arrays), which are larger.
+
+Everything here is arithmetic: the module imports neither NumPy nor Numba, builds no
+buffer, and answers at once for any capacity (``10**12`` included). The allocated bytes
+follow the array shapes of ``PrioritizedReplay``, ``ClassifiedReplay`` and
+``LifetimeTracker`` (``allocated_bytes``); a test builds those buffers and checks that
+the two agree.
 """
 
 from __future__ import annotations
 
 import json
 import math
-
-import numpy as np
+import sys
 
 __all__ = [
+    "SCHEME_NAMES",
     "TASK_SHAPES",
     "WORD_BYTES",
+    "allocated_bytes",
     "record_words",
     "extra_words",
     "equal_memory_capacity",
@@ -54,13 +61,60 @@ TASK_SHAPES: dict[str, tuple[int, int]] = {
 #: Bytes per double-precision word.
 WORD_BYTES = 8
 
+#: The scheme names of ``refcla.schemes.SCHEMES`` (a copy, so that this module does not
+#: import the buffers; a test keeps the two equal).
+SCHEME_NAMES = ("uniform", "per", "per+cla", "per+smallest")
+
+# Storage dtype spellings understood without NumPy (with NumPy loaded, ``np.dtype`` reads
+# the argument, as the buffers' constructors do).
+_DTYPE_NAMES = {
+    "float64": "float64",
+    "f8": "float64",
+    "<f8": "float64",
+    "d": "float64",
+    "double": "float64",
+    "float32": "float32",
+    "f4": "float32",
+    "<f4": "float32",
+    "f": "float32",
+    "single": "float32",
+}
+_ITEMSIZE = {"float64": 8, "float32": 4}
+
+
+def _numpy_types(kind: str) -> tuple[type, ...]:
+    """NumPy's integer or floating scalar types if NumPy is already loaded, else ()."""
+    np = sys.modules.get("numpy")
+    if np is None:  # a NumPy scalar cannot exist without NumPy loaded
+        return ()
+    return (np.integer,) if kind == "int" else (np.integer, np.floating)
+
 
 def _check_int(name: str, v: object, low: int) -> int:
-    if isinstance(v, bool | np.bool_) or not isinstance(v, int | np.integer):
+    if isinstance(v, bool) or not isinstance(v, (int, *_numpy_types("int"))):
         raise TypeError(f"{name} must be an int >= {low}, got {type(v).__name__}")
     if v < low:
         raise ValueError(f"{name} must be >= {low}, got {v}")
     return int(v)
+
+
+def _dtype_name(dtype: object) -> str:
+    """``"float64"`` or ``"float32"``; the errors of the buffers' constructors otherwise."""
+    np = sys.modules.get("numpy")
+    if np is not None:
+        try:
+            name = np.dtype(dtype).name
+        except TypeError as exc:
+            raise TypeError(f"dtype must be np.float64 or np.float32, got {dtype!r}") from exc
+    elif dtype is float:
+        name = "float64"
+    elif isinstance(dtype, str) and dtype in _DTYPE_NAMES:
+        name = _DTYPE_NAMES[dtype]
+    else:
+        raise TypeError(f"dtype must be np.float64 or np.float32, got {dtype!r}")
+    if name not in _ITEMSIZE:
+        raise ValueError(f"dtype must be np.float64 or np.float32, got {name}")
+    return name
 
 
 def _check_task(task: object) -> tuple[int, int]:
@@ -102,13 +156,54 @@ def equal_memory_capacity(task: str, capacity: int, n_segments: int = 16) -> int
     return int(math.floor(total / W + 0.5))
 
 
+def _tree_leaves(capacity: int) -> int:
+    """``refcla.sumtree.tree_size``: the smallest power of two ``>= capacity``."""
+    return 1 << (capacity - 1).bit_length()
+
+
+def allocated_bytes(
+    scheme: str,
+    capacity: int,
+    obs_dim: int,
+    act_dim: int,
+    n_segments: int = 16,
+    phi: float = 1.0,
+    dtype: object = "float64",
+) -> dict[str, int]:
+    """Bytes of the buffer ``make_replay`` builds, computed from its array shapes.
+
+    Returns ``nbytes`` (the buffer's ``nbytes``: for PER the storage arrays in ``dtype``,
+    the done flags, the float64 priorities, the sum tree and, for ``per+smallest``, the
+    min tree, each of ``2 T`` float64 nodes with ``T`` the smallest power of two
+    ``>= N``; for ``per+cla`` also the S-long LB, lengths, starts and pointers, the
+    N-long lists, segment map and occupant scratch, the n-long rank table with
+    ``n = max(1, floor(phi N + 0.5))``, the 8 x 64 result block and the 4 tallies, all
+    8-byte) and ``lifetime_nbytes`` (the ``LifetimeTracker``: two int64 per slot and the
+    4 x 64 record table, plus its 8-byte counter). Nothing is allocated.
+    """
+    if scheme not in SCHEME_NAMES:
+        raise ValueError(f"unknown scheme {scheme!r}; valid schemes: {', '.join(SCHEME_NAMES)}")
+    N = _check_int("capacity", capacity, 1)
+    obs = _check_int("obs_dim", obs_dim, 1)
+    act = _check_int("act_dim", act_dim, 1)
+    S = _check_int("n_segments", n_segments, 1)
+    d = _ITEMSIZE[_dtype_name(dtype)]
+    T = _tree_leaves(N)
+    trees = 2 if scheme == "per+smallest" else 1  # the min tree only for "smallest"
+    nbytes = N * (2 * obs + act + 1) * d + N + 8 * N + trees * 16 * T
+    if scheme == "per+cla":
+        n = max(1, int(math.floor(phi * N + 0.5)))
+        nbytes += 8 * (4 * S + 3 * N + n + 8 * 64 + 4)
+    return {"nbytes": nbytes, "lifetime_nbytes": 16 * N + 4 * 64 * 8 + 8}
+
+
 def memory_report(
     task: str,
     scheme: str,
     capacity: int,
     n_segments: int = 16,
     phi: float = 1.0,
-    dtype: type | np.dtype = np.float64,
+    dtype: object = "float64",
 ) -> dict:
     """Eq. (10) and Table I for one buffer, and the bytes refcla allocates for it.
 
@@ -126,7 +221,8 @@ def memory_report(
     phi:
         φ in (0, 1] for the Table I per-N-steps costs of ``per+cla``.
     dtype:
-        Storage dtype of the buffer whose real ``nbytes`` is reported.
+        Storage dtype of the buffer whose real ``nbytes`` is reported: ``np.float64``
+        or ``np.float32`` (or their names).
 
     Returns
     -------
@@ -134,16 +230,15 @@ def memory_report(
         ``paper``: record words, N_Extra by part, total words, bytes and KB
         (1 KB = 1000 B, as in the paper), the PER capacity M of equal memory and the
         Table I rows; ``allocated``: ``nbytes`` of the buffer refcla builds (without
-        the lifetime diagnostics) and ``lifetime_nbytes`` of its lifetime tracker.
+        the lifetime diagnostics) and ``lifetime_nbytes`` of its lifetime tracker,
+        computed by ``allocated_bytes`` (no buffer is built).
     """
-    from refcla.schemes import SCHEMES  # the one list of scheme names
-
     obs_dim, act_dim = _check_task(task)
-    if scheme not in SCHEMES:
-        raise ValueError(f"unknown scheme {scheme!r}; valid schemes: {', '.join(SCHEMES)}")
+    if scheme not in SCHEME_NAMES:
+        raise ValueError(f"unknown scheme {scheme!r}; valid schemes: {', '.join(SCHEME_NAMES)}")
     N = _check_int("capacity", capacity, 1)
     S = _check_int("n_segments", n_segments, 1)
-    if isinstance(phi, bool) or not isinstance(phi, int | float | np.integer | np.floating):
+    if isinstance(phi, bool) or not isinstance(phi, (int, float, *_numpy_types("real"))):
         raise TypeError(f"phi must be a real number in (0, 1], got {type(phi).__name__}")
     if not 0.0 < phi <= 1.0:
         raise ValueError(f"phi must lie in (0, 1], got {phi}")
@@ -174,13 +269,8 @@ def memory_report(
             "sorted_elements": N if scheme != "uniform" else 0,
             "listed_elements": 0,
         }
-    from refcla.schemes import make_replay
-
-    options: dict = {"dtype": dtype, "track_lifetimes": True}
-    if cla:
-        options.update(n_segments=S, phi=float(phi))
-    buf = make_replay(scheme, N, obs_dim, act_dim, **options)
-    lifetime_nbytes = int(buf.lifetime.nbytes) if buf.lifetime is not None else 0
+    dtype_name = _dtype_name(dtype)
+    allocated = allocated_bytes(scheme, N, obs_dim, act_dim, S, float(phi), dtype_name)
     return {
         "task": task,
         "scheme": scheme,
@@ -199,11 +289,7 @@ def memory_report(
             "per_equal_memory_capacity": M,
             "table_I": table,
         },
-        "allocated": {
-            "dtype": np.dtype(dtype).name,
-            "nbytes": int(buf.nbytes),
-            "lifetime_nbytes": lifetime_nbytes,
-        },
+        "allocated": {"dtype": dtype_name, **allocated},
     }
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -115,3 +117,102 @@ def test_rejects_bad_arguments(kwargs, exc):
     args = dict(task=IDP, scheme="per+cla", capacity=669, n_segments=16) | kwargs
     with pytest.raises(exc):
         memory.memory_report(**args)
+
+
+# The allocated bytes the allocating implementation (before memory.py became arithmetic)
+# reported: (scheme, N, S, phi, dtype, nbytes, lifetime_nbytes); tasks IDP, but IP at 1000.
+OLD_ALLOCATED = [
+    ("uniform", 1, 1, 1.0, "float64", 217, 2072),
+    ("uniform", 669, 16, 1.0, "float64", 150853, 12760),
+    ("uniform", 1000, 8, 0.25, "float32", 65384, 18056),
+    ("per", 3, 16, 1.0, "float64", 667, 2104),
+    ("per", 10000, 16, 0.5, "float64", 2272144, 162056),
+    ("per", 65537, 32, 1.0, "float32", 8978537, 1050648),
+    ("per+cla", 1, 1, 1.0, "float64", 4409, 2072),
+    ("per+cla", 3, 16, 1.0, "float64", 5403, 2104),
+    ("per+cla", 669, 16, 1.0, "float64", 176901, 12760),
+    ("per+cla", 1000, 8, 0.25, "float32", 95768, 18056),
+    ("per+cla", 10000, 16, 0.5, "float64", 2556784, 162056),
+    ("per+cla", 65537, 32, 1.0, "float32", 11080873, 1050648),
+    ("per+smallest", 1, 1, 1.0, "float64", 233, 2072),
+    ("per+smallest", 669, 16, 1.0, "float64", 167237, 12760),
+    ("per+smallest", 1000, 8, 0.25, "float32", 81768, 18056),
+    ("per+smallest", 65537, 32, 1.0, "float32", 11075689, 1050648),
+]
+
+
+@pytest.mark.parametrize("scheme, N, S, phi, dtype, nbytes, lifetime_nbytes", OLD_ALLOCATED)
+def test_allocated_bytes_equal_the_allocating_implementations(
+    scheme, N, S, phi, dtype, nbytes, lifetime_nbytes
+):
+    task = IP if N == 1000 else IDP
+    r = memory.memory_report(task, scheme, N, n_segments=S, phi=phi, dtype=getattr(np, dtype))
+    assert r["allocated"] == {
+        "dtype": dtype,
+        "nbytes": nbytes,
+        "lifetime_nbytes": lifetime_nbytes,
+    }
+
+
+@pytest.mark.parametrize("scheme", ["uniform", "per", "per+cla", "per+smallest"])
+@pytest.mark.parametrize("N", [1, 2, 5, 64, 65, 1023, 1024, 1025, 4097])
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_computed_bytes_follow_the_buffers_refcla_builds(scheme, N, dtype):
+    """The arithmetic mirrors the constructors; a change of layout there fails here."""
+    for task, (obs_dim, act_dim) in memory.TASK_SHAPES.items():
+        for S, phi in ((1, 1.0), (16, 0.3)):
+            options = {"dtype": dtype, "track_lifetimes": True}
+            if scheme == "per+cla":
+                options.update(n_segments=S, phi=phi)
+            buf = make_replay(scheme, N, obs_dim, act_dim, **options)
+            r = memory.memory_report(task, scheme, N, n_segments=S, phi=phi, dtype=dtype)
+            assert r["allocated"]["nbytes"] == buf.nbytes, (task, S, phi)
+            assert r["allocated"]["lifetime_nbytes"] == buf.lifetime.nbytes
+
+
+def test_dtype_spellings_and_bad_dtypes():
+    base = memory.memory_report(IDP, "per", 100, dtype=np.float32)
+    for spelling in ("float32", np.dtype("float32"), "f4"):
+        assert memory.memory_report(IDP, "per", 100, dtype=spelling) == base
+    assert memory.memory_report(IDP, "per", 100, dtype=float) == memory.memory_report(
+        IDP, "per", 100
+    )
+    with pytest.raises(ValueError, match="dtype"):
+        memory.memory_report(IDP, "per", 100, dtype=np.int64)
+    with pytest.raises(TypeError, match="dtype"):
+        memory.memory_report(IDP, "per", 100, dtype="no-such-type")
+
+
+def test_scheme_names_are_refclas():
+    from refcla.schemes import SCHEMES
+
+    assert memory.SCHEME_NAMES == SCHEMES
+
+
+def test_memory_report_computes_without_numpy_at_any_capacity():
+    """Pure arithmetic: no NumPy, Numba or MuJoCo, and N = 10**12 allocates nothing."""
+    code = (
+        "import sys, json\n"
+        "from refcla import memory\n"
+        "r = memory.memory_report('inverted_double_pendulum', 'per+cla', 10**12, phi=0.5)\n"
+        "heavy = [m for m in ('numpy', 'numba', 'mujoco') if m in sys.modules]\n"
+        "print(json.dumps({'heavy': heavy, 'report': r}))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    data = json.loads(out.stdout)
+    assert data["heavy"] == []
+    r = data["report"]
+    N, T, n = 10**12, 2**40, 5 * 10**11
+    per = N * 24 * 8 + N + 8 * N + 16 * T
+    cla = 4 * 16 * 8 + 3 * N * 8 + n * 8 + 8 * 64 * 8 + 4 * 8
+    assert r["allocated"]["nbytes"] == per + cla
+    assert r["allocated"]["lifetime_nbytes"] == 16 * N + 4 * 64 * 8 + 8
+    assert r["paper"]["records_words"] == 24 * N
+    assert r["paper"]["extra_words"]["pointers"] == 16 * 40 / 64
+
+
+def test_cli_memory_at_a_huge_capacity(capsys):
+    assert main(["memory", "--capacity", str(10**12)]) == 0
+    assert "1,000,000,000,000" in capsys.readouterr().out
