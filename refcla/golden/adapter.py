@@ -24,7 +24,9 @@ Inputs are sent in the typed encoding of the case files (``refcla.golden.format`
 outputs may use it too, or plain JSON numbers and nested lists (a plain JSON number
 that must match exactly should be written with 17 significant digits, or as an
 ``{"f64": hex}`` object). The kit closes stdin when it is done; the process should then
-exit. Anything the process writes to stderr is passed through.
+exit. Anything the process writes to stderr is passed through. Each response must come
+within ``--timeout`` seconds (default 60); after the first timeout, crash or lost step the
+command is stopped and the remaining cases are reported as not run.
 
 :data:`METHODS` lists every method with its unit, its inputs and its outputs; the
 reference adapter ``refcla.golden.adapters.refcla_adapter`` documents each in detail.
@@ -34,10 +36,14 @@ from __future__ import annotations
 
 import importlib
 import json
+import math
+import os
 import queue
 import shlex
+import signal
 import subprocess
 import threading
+import time
 from typing import Any
 
 from refcla.golden.format import decode, encode
@@ -49,6 +55,9 @@ __all__ = [
     "Client",
     "PythonClient",
     "ExecClient",
+    "DriverStopped",
+    "DEFAULT_TIMEOUT",
+    "exit_description",
     "load_adapter",
     "open_client",
 ]
@@ -193,15 +202,59 @@ class PythonClient(Client):
         return out
 
 
-class ExecClient(Client):
-    """Runs a command and exchanges one JSON line per case over its stdin/stdout."""
+#: Seconds an ``--exec`` command has to answer one request (``--timeout``).
+DEFAULT_TIMEOUT = 60.0
 
-    def __init__(self, command: str, timeout: float = 120.0) -> None:
+
+class DriverStopped(AdapterError):
+    """The ``--exec`` command is gone: it timed out (and was killed), crashed or lost step.
+
+    ``cause`` is the short reason the runner gives the cases that are then not run, such
+    as ``"driver timed out"`` or ``"driver exited with code 3"``.
+    """
+
+    def __init__(self, message: str, cause: str) -> None:
+        super().__init__(message)
+        self.cause = cause
+
+
+def _check_timeout(timeout: Any) -> float:
+    if isinstance(timeout, bool) or not isinstance(timeout, int | float):
+        raise TypeError(f"timeout must be a number of seconds, got {type(timeout).__name__}")
+    if not math.isfinite(timeout) or timeout <= 0:
+        raise ValueError(f"timeout must be a finite number of seconds > 0, got {timeout!r}")
+    return float(timeout)
+
+
+def exit_description(returncode: int) -> str:
+    """``"driver exited with code 3"`` or ``"driver killed by signal 9 (SIGKILL)"``."""
+    if returncode >= 0:
+        return f"driver exited with code {returncode}"
+    try:
+        name = f" ({signal.Signals(-returncode).name})"
+    except ValueError:
+        name = ""
+    return f"driver killed by signal {-returncode}{name}"
+
+
+class ExecClient(Client):
+    """Runs a command and exchanges one JSON line per case over its stdin/stdout.
+
+    Each request has ``timeout`` seconds for its response. After a timeout the command
+    is killed (its whole process group) and every later call fails at once with
+    :class:`DriverStopped`, so a hung driver costs one timeout, not one per case, and a
+    late reply can never be taken for the next case's. A response whose ``id`` is older
+    than the request's is a stale duplicate and is discarded; a newer or missing ``id``
+    means the driver lost step and stops it too. A crash is reported with the real exit
+    code or signal (decision GK1).
+    """
+
+    def __init__(self, command: str, timeout: float = DEFAULT_TIMEOUT) -> None:
+        self.timeout = _check_timeout(timeout)
         argv = shlex.split(command)
         if not argv:
             raise AdapterError("--exec needs a command")
         self.name = command
-        self.timeout = float(timeout)
         try:
             self.proc = subprocess.Popen(
                 argv,
@@ -210,25 +263,54 @@ class ExecClient(Client):
                 text=True,
                 encoding="utf-8",
                 bufsize=1,
+                start_new_session=os.name == "posix",
             )
         except OSError as exc:
-            raise AdapterError(f"cannot start {command!r}: {exc}") from exc
+            raise AdapterError(f"cannot start {command!r}: {exc.strerror or exc}") from None
         self._lines: queue.Queue[str | None] = queue.Queue()
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
         self._next_id = 1
-        self._eof = False
+        self._stopped: str | None = None
 
     def _read(self) -> None:
         assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            self._lines.put(line)
+        try:
+            for line in self.proc.stdout:
+                self._lines.put(line)
+        except (OSError, ValueError, UnicodeDecodeError) as exc:
+            self._lines.put(f"\x00{type(exc).__name__}: {exc}")
         self._lines.put(None)
 
+    def _kill(self) -> None:
+        """Kill the command and everything it started, and reap it."""
+        if self.proc.poll() is None:
+            try:
+                if os.name == "posix":
+                    os.killpg(self.proc.pid, signal.SIGKILL)
+                else:  # pragma: no cover - no process groups
+                    self.proc.kill()
+            except (ProcessLookupError, PermissionError):
+                pass
+        self.proc.wait()
+
+    def _exit_cause(self) -> str:
+        """Wait for a command whose output ended and describe how it ended."""
+        try:
+            code = self.proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            self._kill()
+            return "driver closed its output"
+        return exit_description(code)
+
+    def _stop(self, message: str, cause: str) -> DriverStopped:
+        self._stopped = cause
+        return DriverStopped(f"{self.name!r}: {message}", cause)
+
     def call(self, method: str, inputs: dict) -> dict:
-        """Send one request line and wait for its response line."""
-        if self._eof:
-            raise AdapterError(f"{self.name!r} exited (code {self.proc.poll()}) earlier in the run")
+        """Send one request line and wait for its response line (at most ``timeout`` s)."""
+        if self._stopped is not None:
+            raise DriverStopped(f"{self.name!r}: {self._stopped} earlier in the run", self._stopped)
         rid = self._next_id
         self._next_id += 1
         request = {"id": rid, "method": method, "inputs": encode(inputs)}
@@ -236,26 +318,44 @@ class ExecClient(Client):
             assert self.proc.stdin is not None
             self.proc.stdin.write(json.dumps(request, separators=(",", ":")) + "\n")
             self.proc.stdin.flush()
-        except (BrokenPipeError, OSError) as exc:
-            raise AdapterError(f"{self.name!r} closed its input: {exc}") from exc
+        except (BrokenPipeError, OSError):
+            cause = self._exit_cause()
+            raise self._stop(f"{cause} before reading request {rid}", cause) from None
+        deadline = time.monotonic() + self.timeout
         while True:
             try:
-                line = self._lines.get(timeout=self.timeout)
-            except queue.Empty as exc:
-                raise AdapterError(f"{self.name!r}: no response in {self.timeout:g} s") from exc
+                line = self._lines.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                self._kill()
+                raise self._stop(
+                    f"no response in {self.timeout:g} s to request {rid} ({method}); "
+                    "driver stopped (killed)",
+                    "driver timed out",
+                ) from None
             if line is None:
-                self._eof = True
-                raise AdapterError(f"{self.name!r} exited (code {self.proc.poll()}) mid-run")
-            if line.strip():
-                break
-        try:
-            response = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise AdapterError(
-                f"{self.name!r} sent a line that is not JSON: {line[:80]!r}"
-            ) from exc
-        if not isinstance(response, dict) or response.get("id") != rid:
-            raise AdapterError(f"{self.name!r}: response id {response.get('id')!r} != {rid}")
+                cause = self._exit_cause()
+                raise self._stop(f"{cause} with request {rid} ({method}) unanswered", cause)
+            if line.startswith("\x00"):
+                self._kill()
+                raise self._stop(f"unreadable output: {line[1:].strip()}", "driver output broken")
+            if not line.strip():
+                continue
+            try:
+                response = json.loads(line)
+            except json.JSONDecodeError:
+                raise AdapterError(
+                    f"{self.name!r} sent a line that is not JSON: {line[:80]!r}"
+                ) from None
+            got = response.get("id") if isinstance(response, dict) else None
+            if isinstance(got, int) and not isinstance(got, bool) and 0 < got < rid:
+                continue  # a stale duplicate of an answered (or abandoned) request
+            if got != rid or isinstance(got, bool):
+                self._kill()
+                raise self._stop(
+                    f"response id {got!r}, expected {rid}; driver stopped (out of step)",
+                    "driver out of step",
+                )
+            break
         if "skip" in response:
             raise Skip(str(response["skip"]))
         if "error" in response:
@@ -276,8 +376,7 @@ class ExecClient(Client):
             try:
                 self.proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+                self._kill()
 
 
 def load_adapter(spec: str) -> Any:
@@ -299,10 +398,18 @@ def load_adapter(spec: str) -> Any:
     return obj
 
 
-def open_client(adapter: str | None = None, exec_cmd: str | None = None) -> Client:
-    """A client for ``--adapter MODULE:OBJECT`` or ``--exec 'CMD'`` (exactly one)."""
+def open_client(
+    adapter: str | None = None, exec_cmd: str | None = None, timeout: float | None = None
+) -> Client:
+    """A client for ``--adapter MODULE:OBJECT`` or ``--exec 'CMD'`` (exactly one).
+
+    ``timeout`` (seconds per response, default :data:`DEFAULT_TIMEOUT`) applies to
+    ``--exec`` only; giving it with ``--adapter`` is a ``ValueError``.
+    """
     if (adapter is None) == (exec_cmd is None):
         raise AdapterError("give exactly one of --adapter MODULE:OBJECT and --exec 'CMD'")
     if adapter is not None:
+        if timeout is not None:
+            raise ValueError("--timeout applies to --exec only, not to --adapter")
         return PythonClient(load_adapter(adapter), name=adapter)
-    return ExecClient(exec_cmd)  # type: ignore[arg-type]
+    return ExecClient(exec_cmd, DEFAULT_TIMEOUT if timeout is None else timeout)  # type: ignore[arg-type]

@@ -35,6 +35,7 @@ import hashlib
 import json
 import math
 import re
+import struct
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -52,6 +53,9 @@ __all__ = [
     "load_schema",
     "validate",
     "check_file",
+    "check_dec",
+    "schema_violations",
+    "read_json",
     "package_dir",
     "data_dir",
     "schema_dir",
@@ -190,7 +194,12 @@ def decode(value: Any, base: Path | None = None) -> Any:
                 raise GoldenFormatError(
                     f"sidecar {path.name}: sha256 {digest} != {value['sha256']} (corrupted?)"
                 )
-            arr = np.load(path, allow_pickle=False)
+            try:
+                arr = np.load(path, allow_pickle=False)
+            except (ValueError, OSError, EOFError) as exc:
+                raise GoldenFormatError(
+                    f"sidecar {path.name}: not a readable .npy ({exc})"
+                ) from None
             if arr.shape != shape or arr.dtype != np.dtype(dtype):
                 raise GoldenFormatError(f"sidecar {path.name}: shape/dtype differ from its entry")
             return arr
@@ -255,6 +264,41 @@ def sha256_file(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def read_json(path: str | Path, name: str | None = None) -> Any:
+    """Parse the JSON file ``path``; every failure is a one-line :class:`GoldenFormatError`.
+
+    The message starts with ``name`` (default: the file name) and says what is wrong: no
+    such file, a directory, not readable, not UTF-8 (with the byte offset), empty, or
+    invalid JSON at line L column C. Used for every case file, manifest and schema read.
+    """
+    path = Path(path)
+    name = path.name if name is None else name
+    if path.is_dir():
+        raise GoldenFormatError(f"{name}: is a directory, not a file ({path})")
+    try:
+        blob = path.read_bytes()
+    except FileNotFoundError:
+        raise GoldenFormatError(f"{name}: no such file ({path})") from None
+    except OSError as exc:
+        raise GoldenFormatError(f"{name}: cannot read ({exc.strerror or exc})") from None
+    try:
+        text = blob.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise GoldenFormatError(
+            f"{name}: not UTF-8 (byte 0x{blob[exc.start]:02x} at offset {exc.start})"
+        ) from None
+    if not text.strip():
+        raise GoldenFormatError(f"{name}: empty file")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise GoldenFormatError(
+            f"{name}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
+        ) from None
+    except RecursionError:
+        raise GoldenFormatError(f"{name}: invalid JSON: nested too deeply") from None
+
+
 # --------------------------------------------------------------------------- JSON Schema
 
 
@@ -265,9 +309,9 @@ def load_schema(name: str) -> dict:
             f"unknown schema version {name!r}; this refcla knows {list(KNOWN_SCHEMAS)}"
         )
     path = schema_dir() / name
-    if not path.is_file():
+    if not path.exists():
         raise GoldenFormatError(f"missing schema file {name}")
-    return json.loads(path.read_text(encoding="utf-8"))
+    return read_json(path, f"schema/{name}")
 
 
 _TYPES = {
@@ -370,7 +414,7 @@ def check_file(doc: Any, name: str = "<file>") -> None:
         )
     problems = validate(doc, load_schema(version))
     if problems:
-        raise GoldenFormatError(f"{name}: schema violations:\n  " + "\n  ".join(problems[:20]))
+        raise GoldenFormatError(f"{name}: " + schema_violations(problems))
     notes = doc["notes"]
     seen: set[int] = set()
     count = 0
@@ -390,6 +434,71 @@ def check_file(doc: Any, name: str = "<file>") -> None:
                 )
     if doc["numberOfTests"] != count:
         raise GoldenFormatError(f"{name}: numberOfTests {doc['numberOfTests']} != {count} tests")
+    check_dec(doc, name)
+
+
+def schema_violations(problems: list[str], limit: int = 5) -> str:
+    """One line for a list of schema violations: the count, then the first ``limit``."""
+    shown = "; ".join(problems[:limit])
+    more = f"; ... ({len(problems) - limit} more)" if len(problems) > limit else ""
+    return f"schema violations ({len(problems)}): {shown}{more}"
+
+
+def _bits(x: float) -> int | None:
+    """The float64 bit pattern of ``x``; None for any NaN (every NaN reads as one)."""
+    return None if math.isnan(x) else struct.unpack("<q", struct.pack("<d", x))[0]
+
+
+def _dec_problem(dec: Any, hexa: str) -> str | None:
+    if not isinstance(dec, str):
+        return f"dec {dec!r} is not a string"
+    try:
+        value = float(dec)
+    except ValueError:
+        return f"dec {dec!r} is not a number"
+    if _bits(value) != _bits(_parse_hex(hexa)):
+        return f"dec {dec!r} reads as {float_hex(value)}, not hex {hexa!r}"
+    return None
+
+
+def _dec_errors(value: Any, path: str) -> Iterable[str]:
+    if isinstance(value, list):
+        for n, item in enumerate(value):
+            yield from _dec_errors(item, f"{path}[{n}]")
+    elif isinstance(value, dict):
+        if "f64" in value:
+            problem = _dec_problem(value.get("dec"), value["f64"])
+            if problem:
+                yield f"{path}: {problem}"
+        elif value.get("dtype") == "float64" and "hex" in value:
+            hexes, decs = value["hex"], value.get("dec", [])
+            if len(decs) != len(hexes):
+                yield f"{path}: {len(decs)} dec strings for {len(hexes)} hex values"
+                return
+            for n, (dec, hexa) in enumerate(zip(decs, hexes, strict=True)):
+                problem = _dec_problem(dec, hexa)
+                if problem:
+                    yield f"{path}[{n}]: {problem}"
+        elif "dtype" not in value:
+            for key in sorted(value):
+                yield from _dec_errors(value[key], f"{path}.{key}")
+
+
+def check_dec(doc: dict, name: str = "<file>") -> None:
+    """Raise :class:`GoldenFormatError` unless every ``dec`` string reads as its ``hex``.
+
+    ``hex`` / ``f64`` are authoritative; ``dec`` is for people and for parsers without
+    hex floats, so a ``dec`` that reads back as another double (or is no number) would
+    feed such a port wrong data. Compared bit for bit (``-0.0`` is not ``0.0``); ``nan``
+    matches any NaN. The message names the file, the tcId (or group) and the value's path.
+    """
+    for g, group in enumerate(doc["testGroups"], 1):
+        for problem in _dec_errors(group["parameters"], "parameters"):
+            raise GoldenFormatError(f"{name}: group {g}: {problem}")
+        for test in group["tests"]:
+            for part in ("inputs", "expected"):
+                for problem in _dec_errors(test[part], part):
+                    raise GoldenFormatError(f"{name}: tcId {test['tcId']}: {problem}")
 
 
 def _has_float(value: Any) -> bool:

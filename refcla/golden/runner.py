@@ -17,7 +17,6 @@ The first differing value is reported with its path (``steps[1].swaps[0,1]``).
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Iterable, Iterator
@@ -27,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from refcla.golden.adapter import AdapterError, Client, Skip
-from refcla.golden.format import GoldenFormatError, check_file, data_dir, decode
+from refcla.golden.adapter import AdapterError, Client, DriverStopped, Skip
+from refcla.golden.format import GoldenFormatError, check_file, data_dir, decode, read_json
 
 __all__ = ["Case", "Mismatch", "Result", "Report", "load_cases", "compare", "run_cases"]
 
@@ -100,6 +99,7 @@ class Report:
     adapter: str
     results: list[Result] = field(default_factory=list)
     seconds: float = 0.0
+    notes: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -167,6 +167,7 @@ class Report:
             f"{self.adapter}: {c['pass']} passed, {c['fail'] + c['error']} failed, "
             f"{c['skip']} skipped in {self.seconds:.1f} s"
         )
+        lines.extend(f"note: {note}" for note in self.notes)
         return "\n".join(lines)
 
     def failures(self) -> list[Result]:
@@ -180,6 +181,7 @@ class Report:
             "ok": self.ok,
             "counts": self.counts(),
             "units": self.unit_status(),
+            "notes": list(self.notes),
             "cases": [
                 {
                     "file": r.case.file,
@@ -207,15 +209,16 @@ def load_cases(paths: Iterable[str | Path] | None = None) -> Iterator[Case]:
         paths = sorted(p for p in data_dir().glob("*.json") if p.name != "MANIFEST.json")
     for path in paths:
         path = Path(path)
-        if not path.is_file():
+        if not path.exists():
             raise GoldenFormatError(f"missing golden file {path}")
-        doc = json.loads(path.read_text(encoding="utf-8"))
+        doc = read_json(path)
         check_file(doc, path.name)
-        for group in doc["testGroups"]:
-            params = decode(group["parameters"], path.parent)
+        for g, group in enumerate(doc["testGroups"], 1):
+            params = _decode(group["parameters"], path, f"group {g}")
             for test in group["tests"]:
+                where = f"tcId {test['tcId']}"
                 inputs = dict(params)
-                inputs.update(decode(test["inputs"], path.parent))
+                inputs.update(_decode(test["inputs"], path, where))
                 yield Case(
                     file=path.name,
                     unit=doc["unit"],
@@ -224,12 +227,20 @@ def load_cases(paths: Iterable[str | Path] | None = None) -> Iterator[Case]:
                     comment=test["comment"],
                     flags=tuple(test["flags"]),
                     inputs=inputs,
-                    expected=decode(test["expected"], path.parent),
+                    expected=_decode(test["expected"], path, where),
                     atol=float(test["atol"]),
                     rtol=float(test["rtol"]),
                     refcla_only=bool(doc.get("refcla_only", False)),
                     slow=bool(doc.get("slow", False)),
                 )
+
+
+def _decode(value: Any, path: Path, where: str) -> Any:
+    """:func:`decode` with the file and the tcId (or group) in front of any error."""
+    try:
+        return decode(value, path.parent)
+    except GoldenFormatError as exc:
+        raise GoldenFormatError(f"{path.name}: {where}: {exc}") from None
 
 
 # --------------------------------------------------------------------------- comparison
@@ -438,10 +449,14 @@ def run_cases(
 ) -> Report:
     """Run every case through ``client`` and collect a :class:`Report`.
 
-    Slow cases and refcla-only cases are reported as skipped unless asked for.
+    Slow cases and refcla-only cases are reported as skipped unless asked for. Once the
+    client raises :class:`~refcla.golden.adapter.DriverStopped` (an ``--exec`` command
+    that timed out, crashed or lost step), every later case that would have run is an
+    error "not run: <cause> at <file> tcId <n>", without calling the client again.
     """
     report = Report(adapter=client.name)
     start = time.perf_counter()
+    stopped = ""  # why the driver is gone, once it is: later cases are not run
     for case in cases:
         if case.refcla_only and not include_refcla_only:
             report.results.append(Result(case, "skip", "refcla's own regression case"))
@@ -449,10 +464,17 @@ def run_cases(
         if case.slow and not include_slow:
             report.results.append(Result(case, "skip", "slow case: run with --slow"))
             continue
+        if stopped:
+            report.results.append(Result(case, "error", stopped))
+            continue
         try:
             outputs = client.call(case.method, _copy_inputs(case.inputs))
         except Skip as exc:
             report.results.append(Result(case, "skip", str(exc)))
+            continue
+        except DriverStopped as exc:
+            report.results.append(Result(case, "error", f"adapter error: {exc}"))
+            stopped = f"not run: {exc.cause} at {case.file} tcId {case.tc_id}"
             continue
         except AdapterError as exc:
             report.results.append(Result(case, "error", f"adapter error: {exc}"))
