@@ -2,10 +2,16 @@
 
 Only argparse is imported here: each handler imports its implementation when it runs,
 so building the ``refcla`` parser stays free of NumPy, Numba and MuJoCo.
-The lead's ``refcla.cli.build_parser`` adds the two commands with::
+``refcla.cli.build_parser`` adds the two commands with::
 
     add_golden_parser(sub)
     add_conformance_parser(sub)
+
+Exit codes: 0 all green (skips allowed); 1 a case failed, a golden file is bad
+(``GoldenFormatError``) or the adapter broke (``AdapterError``); 2 a usage error (a bad
+``--timeout``, ``--timeout`` without ``--exec``, ``generate --out`` that is not a folder or
+cannot be written, an unknown unit). Every failure is one line on stderr,
+``refcla golden ACTION: FAILED: ErrorClass: message``, naming the file or argument.
 """
 
 from __future__ import annotations
@@ -29,6 +35,24 @@ def _print_report(report: object, as_json: bool) -> None:
         print(report.format_table())  # type: ignore[attr-defined]
 
 
+def _fail(action: str, exc: BaseException, code: int) -> int:
+    """Print one line naming the error class and return the exit code."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    print(f"refcla golden {action}: FAILED: {type(exc).__name__}: {text}", file=sys.stderr)
+    return code
+
+
+def _seconds(text: str) -> float:
+    """argparse type of ``--timeout``: a finite number of seconds > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
+    return value
+
+
 def _cmd_verify(args: argparse.Namespace) -> int:
     from refcla.golden.format import GoldenFormatError
     from refcla.golden.verify import verify
@@ -36,8 +60,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     try:
         report = verify(args.data, _units(args.units), include_slow=args.slow)
     except GoldenFormatError as exc:
-        print(f"refcla golden verify: FAILED: {exc}", file=sys.stderr)
-        return 1
+        return _fail("verify", exc, 1)
     _print_report(report, args.json)
     return 0 if report.ok else 1
 
@@ -45,7 +68,10 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 def _cmd_generate(args: argparse.Namespace) -> int:
     from refcla.golden.generate import generate
 
-    generate(args.out, _units(args.units), log=print)
+    try:
+        generate(args.out, _units(args.units), log=print)
+    except (ValueError, OSError) as exc:
+        return _fail("generate", exc, 2)
     print(f"golden files in {args.out}")
     return 0
 
@@ -55,13 +81,19 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from refcla.golden.format import GoldenFormatError
     from refcla.golden.verify import check_adapter
 
+    if args.timeout is not None and args.exec_cmd is None:
+        return _fail("check", ValueError("--timeout applies to --exec only"), 2)
     try:
         report = check_adapter(
-            args.adapter, args.exec_cmd, args.data, _units(args.units), include_slow=args.slow
+            args.adapter,
+            args.exec_cmd,
+            args.data,
+            _units(args.units),
+            include_slow=args.slow,
+            timeout=args.timeout,
         )
     except (AdapterError, GoldenFormatError) as exc:
-        print(f"refcla golden check: FAILED: {exc}", file=sys.stderr)
-        return 1
+        return _fail("check", exc, 1)
     _print_report(report, args.json)
     return 0 if report.ok else 1
 
@@ -73,7 +105,15 @@ def add_golden_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
 
     def common(q: argparse.ArgumentParser) -> None:
         q.add_argument("--units", default=None, help="comma-separated units (default: all)")
-        q.add_argument("--data", default=None, help="folder of case files (default: shipped)")
+        q.add_argument(
+            "--data",
+            "--folder",
+            dest="data",
+            default=None,
+            metavar="DIR",
+            help="folder of case files (default: the shipped ones, checked against the "
+            "digest refcla was built with; a given folder vouches for itself)",
+        )
         q.add_argument("--slow", action="store_true", help="also run the slow cases")
         q.add_argument("--json", action="store_true", help="print the report as JSON")
 
@@ -100,6 +140,14 @@ def add_golden_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
         default=None,
         metavar="CMD",
         help="a command speaking JSON lines over stdin/stdout",
+    )
+    q.add_argument(
+        "--timeout",
+        type=_seconds,
+        default=None,
+        metavar="SECONDS",
+        help="seconds the --exec command has for each response (default 60); after the "
+        "first timeout it is killed and the remaining cases are reported as not run",
     )
     common(q)
     q.set_defaults(func=_cmd_check)

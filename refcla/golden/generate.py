@@ -22,7 +22,15 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from refcla.golden.build import GENERATED_BY, CaseFile, library_versions
-from refcla.golden.format import MANIFEST_SCHEMA, dumps, schema_dir, sha256_file
+from refcla.golden.format import (
+    MANIFEST_SCHEMA,
+    data_dir,
+    dumps,
+    package_dir,
+    read_json,
+    schema_dir,
+    sha256_file,
+)
 
 __all__ = [
     "GENERATORS",
@@ -30,6 +38,8 @@ __all__ = [
     "build_manifest",
     "available_units",
     "regeneration_drift",
+    "SHIPPED_MODULE",
+    "shipped_module_text",
 ]
 
 #: unit -> "module:function" of its generator, in the order the files are written.
@@ -94,17 +104,36 @@ def generate(
 ) -> list[Path]:
     """Write the case files of ``units`` (default: all) and ``MANIFEST.json`` into ``out``.
 
-    Returns the paths written. Existing files of other units in ``out`` are left alone
-    (and listed in the manifest). ``versions`` is the ``generator_versions`` stamp
+    Returns the paths written. ``out`` (or a parent) that exists but is not a folder, an
+    unknown unit, or a write that fails raises ``ValueError`` naming the path, and an
+    unknown unit or a bad ``out`` is caught before anything is written. When ``out`` is
+    the package's own data folder, the manifest's digest is also written to
+    ``refcla/golden/_shipped.py`` (decision GK4). Existing files of other units in ``out``
+    are left alone (and listed in the manifest). ``versions`` is the ``generator_versions`` stamp
     (default: the installed :func:`~refcla.golden.build.library_versions`); passing the
     shipped files' stamp lets a regeneration be compared with them byte for byte.
     """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     names = list(GENERATORS) if units is None else list(units)
     unknown = [u for u in names if u not in GENERATORS]
     if unknown:
         raise ValueError(f"unknown units {unknown}; known: {list(GENERATORS)}")
+    for parent in (out, *out.parents):
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(f"--out {out}: {parent} exists and is not a folder")
+            break
+    try:
+        return _generate(out, names, log, versions)
+    except OSError as exc:
+        where = exc.filename or out
+        raise ValueError(f"--out {out}: cannot write {where}: {exc.strerror or exc}") from None
+
+
+def _generate(
+    out: Path, names: list[str], log: Callable | None, versions: dict[str, str] | None
+) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
     versions = library_versions() if versions is None else dict(versions)
     written = []
     for unit in names:
@@ -121,7 +150,28 @@ def generate(
     manifest = out / "MANIFEST.json"
     manifest.write_text(dumps(build_manifest(out)), encoding="utf-8")
     written.append(manifest)
+    if out.resolve() == data_dir().resolve():
+        # The package's own data: record the manifest's digest in the code (GK4).
+        SHIPPED_MODULE.write_text(shipped_module_text(sha256_file(manifest)), encoding="utf-8")
+        written.append(SHIPPED_MODULE)
+        if log is not None:
+            log(f"recorded the manifest digest in {SHIPPED_MODULE.name}")
     return written
+
+
+#: The generated module holding the digest of the shipped ``MANIFEST.json``.
+SHIPPED_MODULE = package_dir() / "_shipped.py"
+
+
+def shipped_module_text(digest: str) -> str:
+    """The source of ``refcla/golden/_shipped.py`` recording ``digest`` (hex sha256)."""
+    return (
+        '"""The sha256 of the shipped ``data/MANIFEST.json``: generated, do not edit.\n\n'
+        "Written by ``refcla golden generate --out refcla/golden/data``; ``refcla golden\n"
+        "verify`` checks the shipped manifest against it, so that editing the case files\n"
+        'together with their manifest is caught (docs/decisions.md#GK4).\n"""\n\n'
+        f'SHIPPED_MANIFEST_SHA256 = "{digest}"\n'
+    )
 
 
 def _without_expected(doc: dict) -> dict:
@@ -147,8 +197,6 @@ def regeneration_drift(
     ``atol``/``rtol``, and the library versions differ) or a one-line reason why the
     regeneration disagrees. The manifest is left out: it only hashes these files.
     """
-    import json
-
     from refcla.golden.runner import compare, load_cases
 
     shipped, regenerated = Path(shipped), Path(regenerated)
@@ -163,8 +211,7 @@ def regeneration_drift(
         if new.read_bytes() == old.read_bytes():
             verdicts[old.name] = "identical"
             continue
-        a = json.loads(old.read_text(encoding="utf-8"))
-        b = json.loads(new.read_text(encoding="utf-8"))
+        a, b = read_json(old), read_json(new)
         versions = b.get("generator_versions") if ran_with is None else ran_with
         if a.get("generator_versions") == versions:
             verdicts[old.name] = "differs although the library versions agree"

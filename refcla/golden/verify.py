@@ -1,14 +1,16 @@
 """Check the installed refcla against the shipped golden files: ``refcla golden verify``.
 
-Verification fails loudly: a missing or extra file, a checksum that differs from the
-manifest, an unknown schema version or a schema violation raises
-:class:`~refcla.golden.format.GoldenFormatError` before any case runs; then every case
-runs through the reference adapter and any mismatch fails the report.
+Verification fails loudly: a missing, extra, unreadable or malformed file, a checksum
+that differs from the manifest, a manifest that differs from the digest this refcla was
+built with (the shipped folder only), an unknown schema version, a schema violation or a
+``dec`` string that disagrees with its ``hex`` raises
+:class:`~refcla.golden.format.GoldenFormatError` (one line, naming the file) before any
+case runs; then every case runs through the reference adapter and any mismatch fails the
+report.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -18,41 +20,89 @@ from refcla.golden.format import (
     data_dir,
     load_schema,
     package_dir,
+    read_json,
+    schema_violations,
     sha256_file,
     validate,
 )
 from refcla.golden.runner import Report, load_cases, run_cases
 
-__all__ = ["verify_manifest", "case_files", "verify", "check_adapter"]
+__all__ = ["SHIPPED", "verify_manifest", "case_files", "verify", "check_adapter"]
 
 
-def verify_manifest(folder: str | Path | None = None) -> list[Path]:
+#: Sentinel of :func:`verify_manifest`: check the shipped folder against the build's digest.
+SHIPPED = "shipped"
+
+
+def _is_shipped(folder: Path) -> bool:
+    try:
+        return folder.resolve() == data_dir().resolve()
+    except OSError:
+        return False
+
+
+def _recorded_digest() -> str:
+    from refcla.golden._shipped import SHIPPED_MANIFEST_SHA256
+
+    return SHIPPED_MANIFEST_SHA256
+
+
+def verify_manifest(
+    folder: str | Path | None = None, expect_manifest_sha256: str | None = SHIPPED
+) -> list[Path]:
     """Check ``MANIFEST.json`` of ``folder`` (default: the shipped data); return the case files.
 
-    Raises :class:`GoldenFormatError` on a missing manifest or file, a file the manifest
-    does not list, or a sha256 mismatch.
+    Raises :class:`GoldenFormatError` (one line, naming the file) on a missing, unreadable
+    or malformed manifest, a missing file, a file the manifest does not list, or a sha256
+    mismatch. The manifest itself is checked against ``expect_manifest_sha256``: by
+    default the digest recorded in ``refcla/golden/_shipped.py`` when ``folder`` is the
+    package's own data folder and nothing for any other folder (decision GK4); ``None``
+    never checks it, a hex digest always does.
     """
     folder = Path(folder) if folder is not None else data_dir()
+    if expect_manifest_sha256 == SHIPPED:
+        expect_manifest_sha256 = _recorded_digest() if _is_shipped(folder) else None
+    if folder.exists() and not folder.is_dir():
+        raise GoldenFormatError(f"{folder}: not a folder of golden files")
     manifest_path = folder / "MANIFEST.json"
-    if not manifest_path.is_file():
+    if not manifest_path.exists():
         raise GoldenFormatError(f"missing manifest {manifest_path}")
-    manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
-    if not isinstance(manifest, dict) or manifest.get("schema") != MANIFEST_SCHEMA:
+    manifest = read_json(manifest_path)
+    if expect_manifest_sha256 is not None:
+        digest = sha256_file(manifest_path)
+        if digest != expect_manifest_sha256:
+            raise GoldenFormatError(
+                f"MANIFEST.json: sha256 {digest} != {expect_manifest_sha256}, the digest this "
+                "refcla was built with (refcla/golden/_shipped.py): the golden files were "
+                "edited together with their manifest; to change a case, edit its generator "
+                "in refcla/golden/cases/, run `refcla golden generate --out "
+                "refcla/golden/data` (it records the new digest) and commit code and data"
+            )
+    if not isinstance(manifest, dict):
+        raise GoldenFormatError("MANIFEST.json: not a JSON object")
+    if manifest.get("schema") != MANIFEST_SCHEMA:
         raise GoldenFormatError(
-            f"manifest: unknown schema version {manifest.get('schema')!r}; expected "
+            f"MANIFEST.json: unknown schema version {manifest.get('schema')!r}; expected "
             f"{MANIFEST_SCHEMA!r}"
         )
     problems = validate(manifest, load_schema(MANIFEST_SCHEMA))
     if problems:
-        raise GoldenFormatError("manifest: schema violations:\n  " + "\n  ".join(problems))
+        raise GoldenFormatError("MANIFEST.json: " + schema_violations(problems))
     listed = set()
     for entry in manifest["files"]:
         kind, _, name = entry["path"].partition("/")
+        if kind not in ("data", "schema") or not name or "/" in name or name in (".", ".."):
+            raise GoldenFormatError(f"MANIFEST.json: bad path {entry['path']!r}")
         path = (folder if kind == "data" else package_dir() / "schema") / name
         listed.add(entry["path"])
+        if path.is_dir():
+            raise GoldenFormatError(f"{name}: is a directory, not a file ({path})")
         if not path.is_file():
             raise GoldenFormatError(f"missing golden file {entry['path']} (listed in manifest)")
-        digest = sha256_file(path)
+        try:
+            digest = sha256_file(path)
+        except OSError as exc:
+            raise GoldenFormatError(f"{name}: cannot read ({exc.strerror or exc})") from None
         if digest != entry["sha256"]:
             raise GoldenFormatError(
                 f"{entry['path']}: sha256 {digest} != manifest {entry['sha256']} "
@@ -93,7 +143,15 @@ def verify(
 
     files = case_files(folder, units)
     client = PythonClient(RefclaAdapter(), name="refcla")
-    return run_cases(client, load_cases(files), include_slow=include_slow, include_refcla_only=True)
+    report = run_cases(
+        client, load_cases(files), include_slow=include_slow, include_refcla_only=True
+    )
+    if folder is not None and not _is_shipped(Path(folder)):
+        report.notes.append(
+            f"{folder}: a user-given folder; its MANIFEST.json was not checked against the "
+            "digest refcla was built with (the files vouch for themselves)"
+        )
+    return report
 
 
 def check_adapter(
@@ -102,11 +160,17 @@ def check_adapter(
     folder: str | Path | None = None,
     units: Iterable[str] | None = None,
     include_slow: bool = False,
+    timeout: float | None = None,
 ) -> Report:
-    """Run every case through a foreign adapter (``MODULE:OBJECT``) or command (``--exec``)."""
+    """Run every case through a foreign adapter (``MODULE:OBJECT``) or command (``--exec``).
+
+    ``timeout`` is the seconds an ``--exec`` command has for each response (default
+    :data:`~refcla.golden.adapter.DEFAULT_TIMEOUT`); after the first timeout or crash the
+    command is stopped and the remaining cases are reported as not run (decision GK1).
+    """
     from refcla.golden.adapter import open_client
 
     files = case_files(folder, units)
     cases = list(load_cases(files))
-    with open_client(adapter, exec_cmd) as client:
+    with open_client(adapter, exec_cmd, timeout=timeout) as client:
         return run_cases(client, cases, include_slow=include_slow)
