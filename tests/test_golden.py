@@ -111,6 +111,19 @@ def test_regenerating_reproduces_the_shipped_files(tmp_path):
         assert (tmp_path / "MANIFEST.json").read_bytes() == manifest.read_bytes()
 
 
+def test_the_recorded_manifest_digest_is_what_generate_writes():
+    # `refcla golden generate --out refcla/golden/data` rewrites _shipped.py; the shipped
+    # module must be exactly that text for the shipped manifest (decision GK4).
+    from refcla.golden.format import sha256_file
+    from refcla.golden.generate import SHIPPED_MODULE, shipped_module_text
+
+    digest = sha256_file(data_dir() / "MANIFEST.json")
+    assert SHIPPED_MODULE.read_text(encoding="utf-8") == shipped_module_text(digest)
+    assert verify_manifest(expect_manifest_sha256=digest)
+    with pytest.raises(GoldenFormatError, match="refcla golden generate --out"):
+        verify_manifest(expect_manifest_sha256="0" * 64)
+
+
 def _toleranced_float_output() -> tuple[str, dict, int, int, str]:
     """A shipped case with a float tolerance and a float64 output: (file, doc, g, t, key)."""
     for path in SHIPPED:
