@@ -17,7 +17,7 @@ structure as JSON (any Python)::
     name = "fig6_ip"                     # results go to <out>/ ; default out: runs/sweeps/<name>
     description = "Fig. 6 (a)"
     seeds = 5                            # seeds 0..4 for grids that give none (or a list)
-    keep_checkpoints = false             # delete checkpoint.pkl once a run is complete
+    keep_checkpoints = false             # delete the checkpoint once a run is complete
     run = "refcla.sweep:train_run"       # the run function, "module:function"
 
     [config]                             # TrainConfig fields shared by every run
@@ -48,10 +48,11 @@ capacity, φ and seed for people, and the first 8 hex digits of the SHA-256 of t
 complete configuration (and run function) so that two runs that differ in any other
 field never share a folder. A run is *complete* when its ``summary.json`` parses as a
 JSON object; complete runs are skipped on restart. An incomplete run restarts from its
-``checkpoint.pkl`` when one is there and belongs to the same configuration (``train_run``),
-else from scratch. A run that raises, or whose worker process dies, is reported and
-retried once (``retries``); a run that fails every attempt leaves ``error.txt`` with the
-traceback in its folder and the status ``failed`` in ``summary.csv``.
+checkpoint (``refcla.train.CHECKPOINT_NAME``) when one is there and belongs to the same
+configuration (``train_run``), else from scratch. A run that raises, or whose worker
+process dies, is reported and retried once (``retries``); a run that fails every attempt
+leaves ``error.txt`` with the traceback in its folder and the status ``failed`` in
+``summary.csv``. A run whose folder another writer holds (see below) fails at once.
 
 Results layout
 --------------
@@ -66,9 +67,9 @@ Results layout
       eval.csv               one row per (run, evaluation): the same keys, then step,
                              mean_return, min_return, max_return
       runs/<run_id>/         what the run function wrote: config.json, episodes.csv,
-                             eval.csv, lifetimes.npz, summary.json (checkpoint.pkl while
+                             eval.csv, lifetimes.npz, summary.json (the checkpoint while
                              running, or always with keep_checkpoints = true; error.txt
-                             after a failure)
+                             after a failure), and .lock, the writer's lock file
 
 Execution
 ---------
@@ -76,11 +77,23 @@ Execution
 ``jobs`` workers (default: the number of cores). ``OPENBLAS_NUM_THREADS``,
 ``OMP_NUM_THREADS`` and ``MKL_NUM_THREADS`` are set to 1 in the parent's environment
 while the pool lives, so every worker starts NumPy with one BLAS thread: the runs are
-the parallelism. ``backend="ray"`` submits the same tasks to Ray (``pip install
+the parallelism. A worker dies with the sweep process that started it (Linux:
+``PR_SET_PDEATHSIG``; elsewhere a watchdog thread that sees its parent pid change), so a
+killed sweep leaves no orphan that trains on and starts the next queued run.
+``backend="ray"`` submits the same tasks to Ray (``pip install
 refcla[distributed]``), connecting to ``address`` or starting a local instance, with the
 same thread limits as a runtime environment. A Ray worker runs in a scratch folder on its
 own node and returns the files it wrote, which the driver stores under ``runs/``; Ray
 runs therefore do not resume from checkpoints.
+
+Run-folder lock
+---------------
+Whoever trains into a run folder holds an exclusive ``flock`` on ``<run dir>/.lock``
+(:func:`run_lock`; the file records the holder's pid): the worker of a sweep for the
+duration of the run, and :func:`train_run` itself. A second sweep, or a ``train_run``,
+on a folder that is locked fails that run with :class:`RunLockedError` ("run folder ...
+is locked by pid N") and writes nothing into it; the sweep's other runs go on. The lock
+is released by the kernel when its holder exits, however it exits.
 
 This module imports only the standard library at import time, so that building the
 ``refcla`` parser (``add_sweep_parser``) stays cheap.
@@ -110,6 +123,7 @@ __all__ = [
     "BLAS_ENV",
     "Outcome",
     "Run",
+    "RunLockedError",
     "SweepReport",
     "add_sweep_parser",
     "collect",
@@ -118,6 +132,7 @@ __all__ = [
     "load_spec",
     "main",
     "resolve_spec",
+    "run_lock",
     "run_sweep",
     "synthetic_run",
     "train_run",
@@ -434,18 +449,109 @@ def is_complete(run_dir: str | os.PathLike) -> bool:
         return False
 
 
+# --------------------------------------------------------------------------- run-folder lock
+
+#: Name of the lock file in a run folder.
+LOCK_NAME = ".lock"
+
+# Run folders whose lock this process holds: real path -> lock file descriptor. A flock
+# belongs to an open file, so a second open in the same process would conflict with the
+# first; run_lock is re-entrant instead (the sweep worker, then train_run, take it).
+_HELD_LOCKS: dict[str, int] = {}
+
+
+class RunLockedError(RuntimeError):
+    """A run folder is locked by another writer (a sweep worker or a ``train_run``)."""
+
+
+def _lock_holder(fd: int) -> str:
+    try:
+        os.lseek(fd, 0, os.SEEK_SET)
+        text = os.read(fd, 64).decode("ascii", "replace").strip()
+    except OSError:
+        text = ""
+    return text if text.isdigit() else "?"
+
+
+@contextlib.contextmanager
+def run_lock(run_dir: str | os.PathLike) -> Iterator[Path]:
+    """Hold the exclusive lock of ``run_dir`` (``run_dir/.lock``, created if needed).
+
+    Non-blocking: raises :class:`RunLockedError` naming the folder and the holder's pid
+    when another process (or another open of the lock file) holds it. The lock file
+    then is left as it was. Re-entrant within one process. ``run_dir`` is created when
+    missing. Without ``fcntl`` (Windows) nothing is locked.
+    """
+    path = Path(run_dir)
+    key = os.path.realpath(path)
+    if key in _HELD_LOCKS:
+        yield path
+        return
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows: no advisory locks
+        yield path
+        return
+    path.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = _lock_holder(fd)
+        os.close(fd)
+        raise RunLockedError(
+            f"run folder {path} is locked by pid {holder} (another sweep or training is "
+            "writing into it)"
+        ) from None
+    except BaseException:
+        os.close(fd)
+        raise
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        _HELD_LOCKS[key] = fd
+        yield path
+    finally:
+        _HELD_LOCKS.pop(key, None)
+        os.close(fd)  # releases the flock
+
+
+def _locked_message(run_dir: Path) -> str | None:
+    """The :class:`RunLockedError` text if another writer holds ``run_dir``, else None."""
+    if not run_dir.is_dir() or not (run_dir / LOCK_NAME).exists():
+        return None
+    try:
+        with run_lock(run_dir):
+            return None
+    except RunLockedError as exc:
+        return str(exc)
+
+
+def _checkpoint_name() -> str:
+    from refcla.train import CHECKPOINT_NAME
+
+    return CHECKPOINT_NAME
+
+
 # --------------------------------------------------------------------------- run functions
 
 
 def train_run(config: dict, out: str | os.PathLike) -> dict:
     """Run Algorithm 1 with ``config`` (TrainConfig fields) into ``out``; return the summary.
 
-    Resumes from ``out/checkpoint.pkl`` when it is a valid checkpoint of the same config.
+    Resumes from ``out/CHECKPOINT_NAME`` when it is a valid checkpoint of the same config.
+    Holds the folder's lock (:func:`run_lock`) while it trains; raises
+    :class:`RunLockedError`, before writing anything, when another writer holds it.
     """
+    out = Path(out)
+    with run_lock(out):
+        return _train_run(config, out)
+
+
+def _train_run(config: dict, out: Path) -> dict:
     from refcla.train import CHECKPOINT_NAME, CheckpointError, TrainConfig, Trainer
 
     cfg = TrainConfig.from_dict(config)
-    out = Path(out)
     trainer = None
     checkpoint = out / CHECKPOINT_NAME
     if checkpoint.exists():
@@ -556,18 +662,71 @@ class Outcome:
     error: str | None = None
     wall_s: float = 0.0
     files: dict | None = None  # Ray: the files the run wrote, by name
+    locked: bool = False  # the run folder was locked by another writer: nothing written
 
 
 def _execute(run: str | Callable, config: dict, out: str, rid: str) -> Outcome:
-    """Worker side: run one config into ``out``; never raises for a Python exception."""
+    """Worker side: run one config into ``out`` under its lock; never raises for an
+    exception of the run."""
     start = time.perf_counter()
     try:
-        summary = _resolve_run(run)(dict(config), out)
-        if not is_complete(out):  # a run function that returns without writing it
-            Path(out, "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        with run_lock(out):
+            summary = _resolve_run(run)(dict(config), out)
+            if not is_complete(out):  # a run function that returns without writing it
+                Path(out, "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return Outcome(rid, True, summary=summary, wall_s=time.perf_counter() - start)
+    except RunLockedError as exc:
+        return Outcome(rid, False, error=str(exc), locked=True)
     except Exception:  # noqa: BLE001 - the runner reports every failure
         return Outcome(rid, False, error=traceback.format_exc(), wall_s=time.perf_counter() - start)
+
+
+def _die_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
+    """Make this process exit when ``parent_pid``, its parent, is gone.
+
+    Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)``, so the kernel kills it with its parent
+    (more exactly, with the parent thread that started it). Everywhere: a daemon thread
+    that polls ``os.getppid()`` every ``poll_s`` seconds and exits the process (status 1)
+    once it is no longer ``parent_pid`` (the process was re-parented). A parent that died
+    before this call is seen at once.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # pragma: no cover - no prctl: the watchdog
+            pass
+
+    def orphaned() -> bool:
+        if os.getppid() == parent_pid:
+            return False
+        print(
+            f"refcla sweep worker {os.getpid()}: parent process {parent_pid} is gone; exiting",
+            file=sys.stderr,
+            flush=True,
+        )
+        return True
+
+    if orphaned():
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            if orphaned():
+                os._exit(1)
+
+    import threading
+
+    threading.Thread(target=watch, name="refcla-parent-watchdog", daemon=True).start()
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Initializer of every local pool worker: die with the sweep process."""
+    _die_with_parent(parent_pid)
 
 
 def _execute_remote(run: str, config: dict, rid: str) -> Outcome:
@@ -578,7 +737,9 @@ def _execute_remote(run: str, config: dict, rid: str) -> Outcome:
         files = {}
         if os.path.isdir(out):
             for name in sorted(os.listdir(out)):
-                if name != "checkpoint.pkl" and os.path.isfile(os.path.join(out, name)):
+                if name in (_checkpoint_name(), LOCK_NAME):
+                    continue
+                if os.path.isfile(os.path.join(out, name)):
                     with open(os.path.join(out, name), "rb") as fh:
                         files[name] = fh.read()
         outcome.files = files
@@ -609,7 +770,10 @@ def _local_backend(
     from concurrent.futures.process import BrokenProcessPool
 
     ctx = multiprocessing.get_context("spawn")
-    with blas_env(), ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+    pool_args = dict(
+        max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+    )
+    with blas_env(), ProcessPoolExecutor(**pool_args) as pool:
         futures = {pool.submit(_execute, run, r.config, out, r.run_id): r for r, out in tasks}
         for fut in as_completed(futures):
             r = futures[fut]
@@ -653,6 +817,30 @@ def _ray_backend(
                 yield ray.get(ref)
             except Exception as exc:  # noqa: BLE001 - worker crash, task error
                 yield Outcome(r.run_id, False, error=f"{type(exc).__name__}: {exc}")
+
+
+def _check_run_function(run: str) -> None:
+    """Raise ``ValueError`` naming ``run`` unless it imports as a callable."""
+    try:
+        fn = _resolve_run(run)
+    except (ImportError, AttributeError, ValueError) as exc:
+        raise ValueError(f"run {run!r} cannot be imported: {exc}") from None
+    if not callable(fn):
+        raise ValueError(f"run {run!r} is not a function")
+
+
+def _make_results_folder(out: Path) -> Path:
+    """Create ``out/runs``; ``ValueError`` naming ``out``, with nothing created, if it can't."""
+    probe = out
+    while not os.path.lexists(probe) and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ValueError(f"results folder {out}: {probe} exists and is not a folder")
+    try:
+        (out / "runs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"results folder {out}: {exc.strerror or exc}") from None
+    return out
 
 
 @dataclasses.dataclass
@@ -716,8 +904,9 @@ def run_sweep(
     spec = dict(spec, run=run_name)
     runs = expand(spec)
     validate_runs(runs, run_name)
-    out = Path(out)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
+    if isinstance(run, str):
+        _check_run_function(run)
+    out = _make_results_folder(Path(out))
     _write_atomic(out / "spec.json", json.dumps(spec, indent=2, sort_keys=True) + "\n")
     skipped = [r.run_id for r in runs if is_complete(out / "runs" / r.run_id)]
     pending = [r for r in runs if r.run_id not in set(skipped)]
@@ -729,6 +918,15 @@ def run_sweep(
         from tqdm import tqdm
 
         bar = tqdm(total=len(runs), initial=len(skipped), unit="run", dynamic_ncols=True)
+
+    def give_up_locked(rid: str, err: str) -> None:
+        # Another writer owns the folder: report, write nothing there, do not retry.
+        failed[rid] = err
+        log(f"run {rid} not started: {err}")
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(failed=len(failed))
+
     try:
         workers = jobs or os.cpu_count() or 1
         round_ = pending
@@ -737,9 +935,15 @@ def run_sweep(
             for r in round_:
                 attempts[r.run_id] += 1
                 rdir = out / "runs" / r.run_id
+                locked = _locked_message(rdir)
+                if locked is not None:
+                    give_up_locked(r.run_id, locked)
+                    continue
                 rdir.mkdir(parents=True, exist_ok=True)
                 (rdir / "error.txt").unlink(missing_ok=True)
                 tasks.append((r, str(rdir)))
+            if not tasks:
+                break
             if backend == "local":
                 stream = _local_backend(tasks, run, min(workers, len(tasks)))
             else:
@@ -748,14 +952,22 @@ def run_sweep(
             by_id = {r.run_id: r for r in round_}
             for outcome in stream:
                 rdir = out / "runs" / outcome.run_id
-                if outcome.files is not None:
-                    for name, data in outcome.files.items():
-                        (rdir / name).write_bytes(data)
+                if outcome.files is not None and not outcome.locked:
+                    try:
+                        with run_lock(rdir):
+                            for name, data in outcome.files.items():
+                                (rdir / name).write_bytes(data)
+                    except RunLockedError as exc:
+                        outcome = Outcome(outcome.run_id, False, error=str(exc), locked=True)
+                if outcome.locked:
+                    give_up_locked(outcome.run_id, outcome.error or "run folder locked")
+                    continue
                 if outcome.ok and is_complete(rdir):
                     completed.append(outcome.run_id)
                     failed.pop(outcome.run_id, None)
                     if not spec["keep_checkpoints"]:
-                        (rdir / "checkpoint.pkl").unlink(missing_ok=True)
+                        with contextlib.suppress(RunLockedError), run_lock(rdir):
+                            (rdir / _checkpoint_name()).unlink(missing_ok=True)
                     if bar is not None:
                         bar.update(1)
                 else:

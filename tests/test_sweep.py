@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import copy
 import csv
+import fcntl
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -303,6 +306,171 @@ def test_command_line_dry_run_run_and_collect(tmp_path, capsys):
     assert len(_rows(out / "summary.csv")) == 6
     assert sweep.main([*args, "--set", "oops"]) == 2
     assert "KEY=VALUE" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- processes and locks
+
+
+def _children(pid: int) -> list[int]:
+    """All descendants of ``pid``, read from /proc."""
+    parents: dict[int, int] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            parents[int(entry.name)] = int(stat.rpartition(")")[2].split()[1])
+    found, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        kids = [c for c, pp in parents.items() if pp == p]
+        found += kids
+        todo += kids
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")  # a zombie has exited (an init may not reap it)
+
+
+def _slow_sweep(tmp_path: Path, runs: int, sleep: float) -> tuple[Path, Path]:
+    spec = _spec(
+        seeds=1,
+        config={"steps": 300, "synthetic_sleep": sleep},
+        grid=[{"scheme": "per", "capacity": [100 * (i + 1) for i in range(runs)]}],
+    )
+    path = tmp_path / "slow.json"
+    path.write_text(json.dumps(spec))
+    return path, tmp_path / "res"
+
+
+def _start_sweep(path: Path, out: Path) -> subprocess.Popen:
+    args = [sys.executable, "-m", "refcla", "sweep", str(path), "--out", str(out)]
+    args += ["--jobs", "1", "--retries", "0", "--no-progress"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while not list(out.glob("runs/*/config.json")):  # the first run has started
+        if proc.poll() is not None:
+            raise AssertionError(proc.stderr.read().decode())
+        assert time.monotonic() < deadline, "the sweep did not start a run"
+        time.sleep(0.05)
+    return proc
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_killing_the_sweep_parent_kills_its_workers(tmp_path):
+    """Issue 12 §3: an orphaned worker kept training and started the next queued run."""
+    path, out = _slow_sweep(tmp_path, runs=3, sleep=4.0)
+    proc = _start_sweep(path, out)
+    family = _children(proc.pid)
+    try:
+        assert family, "no worker process found"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        deadline = time.monotonic() + 5
+        while any(_alive(p) for p in family) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert [p for p in family if _alive(p)] == []
+        time.sleep(5)  # longer than one run: an orphan would finish it and start the next
+        assert len(list(out.glob("runs/*/config.json"))) == 1
+        assert list(out.glob("runs/*/summary.json")) == []
+    finally:
+        for p in family:
+            if _alive(p):
+                os.kill(p, signal.SIGKILL)
+
+
+def test_a_worker_whose_parent_is_gone_exits(tmp_path):
+    """The portable watchdog: a parent pid that is not ours makes the worker exit."""
+    code = (
+        "import os, time; from refcla import sweep;"
+        "sweep._die_with_parent(os.getppid() + 10**6, poll_s=0.05); time.sleep(30)"
+    )
+    start = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", code], timeout=60, capture_output=True, text=True)
+    assert time.monotonic() - start < 30
+    assert done.returncode == 1 and "parent process" in done.stderr and "gone" in done.stderr
+
+
+def _hold_lock(folder: Path) -> int:
+    """Take the run-folder lock the way another writer would; return its fd."""
+    folder.mkdir(parents=True, exist_ok=True)
+    fd = os.open(folder / ".lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    os.write(fd, f"{os.getpid()}\n".encode())
+    return fd
+
+
+def _snapshot(folder: Path) -> dict:
+    return {
+        str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None
+        for p in sorted(folder.rglob("*"))
+    }
+
+
+def test_a_locked_run_folder_fails_that_run_and_is_left_alone(tmp_path):
+    spec = sweep.resolve_spec(_spec(seeds=1, grid=[{"scheme": "per", "capacity": [100, 200]}]))
+    locked, free = sweep.expand(spec)
+    rdir = tmp_path / "runs" / locked.run_id
+    fd = _hold_lock(rdir)
+    try:
+        (rdir / "checkpoint.npz").write_bytes(b"someone else's")
+        (rdir / "error.txt").write_text("theirs")
+        before = _snapshot(rdir)
+        messages = []
+        report = sweep.run_sweep(spec, tmp_path, jobs=1, progress=False, log=messages.append)
+        assert _snapshot(rdir) == before
+    finally:
+        os.close(fd)
+    assert report.completed == [free.run_id]
+    assert list(report.failed) == [locked.run_id]
+    err = report.failed[locked.run_id]
+    assert str(rdir) in err and f"locked by pid {os.getpid()}" in err
+    assert len(err.splitlines()) == 1
+    assert report.attempts[locked.run_id] == 1  # a locked folder is not retried
+    assert any("locked by pid" in m for m in messages)
+
+
+def test_train_run_refuses_a_locked_folder(tmp_path):
+    rdir = tmp_path / "run"
+    fd = _hold_lock(rdir)
+    try:
+        before = _snapshot(rdir)
+        with pytest.raises(sweep.RunLockedError, match=f"locked by pid {os.getpid()}"):
+            sweep.train_run({"steps": 300}, rdir)
+        with pytest.raises(sweep.RunLockedError, match=str(rdir)):
+            with sweep.run_lock(rdir):
+                pass
+        assert _snapshot(rdir) == before
+    finally:
+        os.close(fd)
+    with sweep.run_lock(rdir):  # free again; re-entrant within one process
+        with sweep.run_lock(rdir):
+            assert (rdir / ".lock").read_text().strip() == str(os.getpid())
+
+
+def test_a_second_sweep_on_a_running_folder_does_not_write_into_it(tmp_path):
+    """Two processes: sweep A trains into a run folder while sweep B starts on the same."""
+    path, out = _slow_sweep(tmp_path, runs=1, sleep=3.0)
+    proc = _start_sweep(path, out)
+    try:
+        (rdir,) = [p.parent for p in out.glob("runs/*/config.json")]
+        spec = sweep.resolve_spec(sweep.load_spec(path))
+        report = sweep.run_sweep(spec, out, jobs=1, progress=False, log=lambda m: None)
+        assert list(report.failed) == [rdir.name]
+        assert f"locked by pid {proc.pid}" not in report.failed[rdir.name]  # the worker's
+        assert "locked by pid" in report.failed[rdir.name]
+        assert not (rdir / "error.txt").exists()
+        assert proc.wait(timeout=60) == 0  # A finishes its run undisturbed
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert sweep.is_complete(rdir)
 
 
 # --------------------------------------------------------------------------- figure scripts
