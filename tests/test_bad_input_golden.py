@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import sys
 import textwrap
@@ -230,9 +231,11 @@ def test_dec_and_hex_checks_cover_scalars_lengths_nan_and_signed_zero():
     bad["testGroups"][0]["parameters"]["x"] = {"f64": "0x1.0000000000000p+0", "dec": "2"}
     with pytest.raises(GoldenFormatError, match=r"group 1: parameters.x: dec '2'"):
         check_file(bad, "beta.json")
-    bad["testGroups"][0]["parameters"]["x"] = {"f64": "0x1.0000000000000p+0", "dec": "one"}
-    with pytest.raises(GoldenFormatError, match=r"parameters.x: dec 'one' is not a number"):
-        check_file(bad, "beta.json")
+    for text in ("one", " 1.0", "1_0", "+1.0", "0x1p+0", "Infinity"):
+        bad["testGroups"][0]["parameters"]["x"] = {"f64": "0x1.0000000000000p+0", "dec": text}
+        needle = re.escape(f"parameters.x: dec '{text}' is not a number")
+        with pytest.raises(GoldenFormatError, match=needle):
+            check_file(bad, "beta.json")
 
 
 def _loosen_and_break(folder: Path) -> str:
@@ -343,9 +346,11 @@ def test_generate_with_an_unknown_unit_creates_nothing(tmp_path, capsys):
 @pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "abc"])
 def test_timeout_must_be_a_positive_number_of_seconds(value, tmp_path, capsys):
     before = _snapshot(tmp_path)
-    with pytest.raises(SystemExit) as info:
-        main(["golden", "check", "--exec", "true", "--timeout", value])
-    assert info.value.code == 2
+    try:  # argparse's usage error: main() returns 2, or argparse's SystemExit(2) escapes
+        code = main(["golden", "check", "--exec", "true", "--timeout", value])
+    except SystemExit as exc:
+        code = exc.code
+    assert code == 2
     err = capsys.readouterr().err
     assert "argument --timeout" in err and value in err
     with pytest.raises(ValueError, match="timeout"):

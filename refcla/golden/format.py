@@ -449,13 +449,16 @@ def _bits(x: float) -> int | None:
     return None if math.isnan(x) else struct.unpack("<q", struct.pack("<d", x))[0]
 
 
+#: A ``dec`` string: a plain decimal any strtod reads (no spaces, ``_``, hex or ``+``).
+_DEC = re.compile(r"-?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?|-?inf|nan")
+
+
 def _dec_problem(dec: Any, hexa: str) -> str | None:
     if not isinstance(dec, str):
         return f"dec {dec!r} is not a string"
-    try:
-        value = float(dec)
-    except ValueError:
+    if not _DEC.fullmatch(dec):
         return f"dec {dec!r} is not a number"
+    value = float(dec)
     if _bits(value) != _bits(_parse_hex(hexa)):
         return f"dec {dec!r} reads as {float_hex(value)}, not hex {hexa!r}"
     return None

@@ -121,7 +121,8 @@ def generate(
     for parent in (out, *out.parents):
         if parent.exists():
             if not parent.is_dir():
-                raise ValueError(f"--out {out}: {parent} exists and is not a folder")
+                what = "exists" if parent == out else f"is under {parent}, which exists"
+                raise ValueError(f"--out {out}: {what} and is not a folder")
             break
     try:
         return _generate(out, names, log, versions)
