@@ -101,7 +101,14 @@ import numpy as np
 from numba import njit
 
 from refcla.lifetime import LifetimeTracker
-from refcla.replay import Batch, PrioritizedReplay
+from refcla.replay import (
+    Batch,
+    PrioritizedReplay,
+    _check_config,
+    _state_array,
+    _state_int,
+    _state_value,
+)
 
 __all__ = [
     "ClassifiedReplay",
@@ -475,6 +482,9 @@ def _is_real(x: object) -> bool:
 _INT64 = np.dtype(np.int64)
 _FLOAT64 = np.dtype(np.float64)
 
+#: Format tag of ``ClassifiedReplay.state_dict``.
+STATE_FORMAT = "refcla.cla/1"
+
 
 def _read_only(a: np.ndarray) -> np.ndarray:
     v = a.view()
@@ -828,6 +838,117 @@ class ClassifiedReplay:
             rec[2, n] = cause
             rec[3, n] = seg
             self._n_rec = n + 1
+
+    # ------------------------------------------------------------------ checkpoints
+    def _cla_config(self) -> dict[str, object]:
+        return {
+            "n_segments": self._S,
+            "C": self._C,
+            "phi": self._phi,
+            "frozen_fraction": self._f,
+        }
+
+    def state_dict(self) -> dict[str, object]:
+        """Everything needed to continue bit for bit, as plain JSON values and NumPy arrays.
+
+        ``format``, ``class``, ``config`` (S, C, φ, f), ``per`` (the composed buffer's
+        ``PrioritizedReplay.state_dict``), the segmentation of Alg. 2 (``segmented``,
+        ``due``, ``lb``, ``lengths``, ``starts``, ``list_addr``, ``segment_of``,
+        ``s_ptr``), the last mini-batch's results (``out``, ``last_k``, ``last_swaps``),
+        the Table I and Alg. 3 counters and the Fig. 4 records (``rec``, ``n_rec``).
+        """
+        return {
+            "format": STATE_FORMAT,
+            "class": "ClassifiedReplay",
+            "config": self._cla_config(),
+            "per": self._per.state_dict(),
+            "segmented": self._segmented,
+            "due": self._due,
+            "lb": self._lb.copy(),
+            "lengths": self._lengths.copy(),
+            "starts": self._starts.copy(),
+            "list_addr": self._list_addr.copy(),
+            "segment_of": self._segment_of.copy(),
+            "s_ptr": self._s_ptr.copy(),
+            "out": self._out.copy(),
+            "last_k": self._last_k,
+            "last_swaps": self._last_swaps,
+            "counters": dict(self._counters),
+            "n_classified": self._n_classified,
+            "n_swaps": self._n_swaps,
+            "tally": self._tally.copy(),
+            "rec": self._rec.copy(),
+            "n_rec": self._n_rec,
+        }
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Restore a :meth:`state_dict` of a buffer built with the same arguments.
+
+        Everything is validated first (the composed buffer's state, and lists, lower
+        bounds and pointers that Alg. 3 can follow without leaving the arrays), so a
+        foreign or crafted state changes nothing and never reaches a kernel. Raises
+        ``ValueError`` naming the first bad entry.
+        """
+        where = "cla"
+        if _state_value(state, "format", where) != STATE_FORMAT:
+            raise ValueError(f"cla state: format must be {STATE_FORMAT!r}")
+        if _state_value(state, "class", where) != "ClassifiedReplay":
+            raise ValueError(f"cla state: class must be 'ClassifiedReplay', got {state['class']!r}")
+        _check_config(state, where, self._cla_config())
+        N, S = self._per.capacity, self._S
+        flags = {}
+        for name in ("segmented", "due"):
+            v = _state_value(state, name, where)
+            if not isinstance(v, bool):
+                raise ValueError(f"cla state {name!r} must be a bool, got {v!r}")
+            flags[name] = v
+        lb = _state_array(state, "lb", where, np.float64, (S,))
+        lengths = _state_array(state, "lengths", where, np.int64, (S,))
+        starts = _state_array(state, "starts", where, np.int64, (S,))
+        list_addr = _state_array(state, "list_addr", where, np.int64, (N,))
+        segment_of = _state_array(state, "segment_of", where, np.int64, (N,))
+        s_ptr = _state_array(state, "s_ptr", where, np.int64, (S,))
+        out = _state_array(state, "out", where, np.int64, (8, None))
+        tally = _state_array(state, "tally", where, np.int64, (4,))
+        rec = _state_array(state, "rec", where, np.int64, (4, None))
+        if np.any(np.isnan(lb)) or np.any(np.diff(lb) < 0) or np.any(lb == -np.inf):
+            raise ValueError("cla state 'lb' must be non-decreasing, without NaN or -inf")
+        if np.any(lengths < 0) or int(lengths.sum()) != N:
+            raise ValueError(f"cla state 'lengths' must be >= 0 and sum to N = {N}")
+        if not np.array_equal(starts, np.concatenate([[0], np.cumsum(lengths)[:-1]])):
+            raise ValueError("cla state 'starts' must be the offsets of the lists")
+        if not np.array_equal(np.sort(list_addr), np.arange(N)):
+            raise ValueError(f"cla state 'list_addr' must be a permutation of 0 .. {N - 1}")
+        if segment_of.size and (segment_of.min() < 0 or segment_of.max() >= S):
+            raise ValueError(f"cla state 'segment_of' must lie in [0, {S})")
+        if np.any(s_ptr < 0) or np.any(s_ptr >= np.maximum(lengths, 1)):
+            raise ValueError("cla state 's_ptr' must index into its list")
+        if out.shape[1] < 1 or np.any(tally < 0) or rec.shape[1] < 1:
+            raise ValueError("cla state 'out'/'rec' need a column and 'tally' must be >= 0")
+        last_k = _state_int(state, "last_k", where, 0, out.shape[1])
+        last_swaps = _state_int(state, "last_swaps", where, 0, last_k)
+        n_rec = _state_int(state, "n_rec", where, 0, rec.shape[1])
+        n_classified = _state_int(state, "n_classified", where, 0)
+        n_swaps = _state_int(state, "n_swaps", where, 0)
+        counters = _state_value(state, "counters", where)
+        if not isinstance(counters, dict) or set(counters) != set(self._counters):
+            raise ValueError(f"cla state 'counters' must hold {sorted(self._counters)}")
+        counts = {k: _state_int(counters, k, "cla counters", 0) for k in self._counters}
+        per_state = _state_value(state, "per", where)
+        # The composed buffer validates its own state and raises before changing anything.
+        self._per.load_state_dict(per_state)
+        self._segmented, self._due = flags["segmented"], flags["due"]
+        self._lb, self._lengths, self._starts = lb.copy(), lengths.copy(), starts.copy()
+        self._list_addr, self._segment_of = list_addr.copy(), segment_of.copy()
+        self._s_ptr = s_ptr.copy()
+        self._out = out.copy()
+        self._last_k, self._last_swaps = last_k, last_swaps
+        self._counters = counts
+        self._n_classified, self._n_swaps = n_classified, n_swaps
+        self._tally = tally.copy()
+        self._rec = rec.copy()
+        self._n_rec = n_rec
+        self._occupant[...] = -1
 
     # ------------------------------------------------------------------ inspection
     @property

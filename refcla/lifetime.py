@@ -24,6 +24,9 @@ from numba import njit
 
 __all__ = ["LifetimeTracker", "lifetime_swap", "lifetime_write"]
 
+#: Format tag of ``LifetimeTracker.state_dict``.
+STATE_FORMAT = "refcla.lifetime/1"
+
 
 @njit(cache=True)
 def lifetime_swap(birth, swaps, a, b):
@@ -128,3 +131,55 @@ class LifetimeTracker:
     def nbytes(self) -> int:
         """Bytes allocated by the per-slot arrays and the record table."""
         return int(self.birth.nbytes + self.swaps.nbytes + self._records.nbytes + 8)
+
+    def state_dict(self) -> dict[str, object]:
+        """Plain JSON values and NumPy arrays (copies) for a checkpoint without pickle.
+
+        ``format``, ``capacity``, the per-slot ``birth`` and ``swaps``, the whole record
+        table ``records`` (its width included, so later growth is identical) and
+        ``n_records``.
+        """
+        return {
+            "format": STATE_FORMAT,
+            "capacity": self.capacity,
+            "birth": self.birth.copy(),
+            "swaps": self.swaps.copy(),
+            "records": self._records.copy(),
+            "n_records": self.n_records,
+        }
+
+    def load_state_dict(self, state: dict[str, object], steps: int | None = None) -> None:
+        """Restore a :meth:`state_dict`; everything is validated before anything changes.
+
+        ``steps`` (the buffer's write count), when given, bounds the birth steps. Raises
+        ``ValueError`` naming the first bad entry (see :meth:`check_state`).
+        """
+        birth, swaps, records, n = self.check_state(state, steps)
+        self.birth[...] = birth
+        self.swaps[...] = swaps
+        self._records = records.copy()
+        self._count[0] = n
+
+    def check_state(
+        self, state: dict[str, object], steps: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """Validate a :meth:`state_dict` for this tracker; return birth, swaps, records, count."""
+        from refcla.replay import _state_array, _state_int, _state_value
+
+        if _state_value(state, "format", "lifetime") != STATE_FORMAT:
+            raise ValueError(f"lifetime state: format must be {STATE_FORMAT!r}")
+        N = self.capacity
+        if _state_int(state, "capacity", "lifetime", 1) != N:
+            raise ValueError(f"lifetime state: capacity must be {N}, got {state['capacity']!r}")
+        birth = _state_array(state, "birth", "lifetime", np.int64, (N,))
+        swaps = _state_array(state, "swaps", "lifetime", np.int64, (N,))
+        records = _state_array(state, "records", "lifetime", np.int64, (4, None))
+        if records.shape[1] < 1:
+            raise ValueError("lifetime state: records must have at least one column")
+        n = _state_int(state, "n_records", "lifetime", 0, records.shape[1])
+        hi = steps if steps is not None else np.iinfo(np.int64).max
+        if birth.size and (birth.min() < -1 or birth.max() >= hi):
+            raise ValueError(f"lifetime state: birth must lie in [-1, {hi})")
+        if swaps.size and swaps.min() < 0:
+            raise ValueError("lifetime state: swaps must be >= 0")
+        return birth, swaps, records, n

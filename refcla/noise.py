@@ -137,15 +137,43 @@ class OrnsteinUhlenbeck:
             raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         return self.step(rng.standard_normal(self.size))
 
-    def state_dict(self) -> dict[str, np.ndarray]:
-        """The current value, for checkpoints."""
-        return {"x": self._x.copy()}
+    def state_dict(self) -> dict[str, object]:
+        """The current value ``x`` (a copy) and the parameters, for checkpoints.
 
-    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
-        """Restore :meth:`state_dict` (validated first)."""
+        ``x`` and ``mu`` are arrays; ``theta``, ``sigma``, ``dt`` and ``dtype`` are plain
+        JSON values, so the state needs no pickle.
+        """
+        return {
+            "x": self._x.copy(),
+            "mu": self.mu.copy(),
+            "theta": self.theta,
+            "sigma": self.sigma,
+            "dt": self.dt,
+            "dtype": self.dtype.name,
+        }
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Restore :meth:`state_dict` (validated first; on error nothing changes).
+
+        ``x`` is required; the parameters, when present, must equal this process's.
+        """
+        if not isinstance(state, dict):
+            raise ValueError(f"state must be a dict, got {type(state).__name__}")
         x = np.asarray(state["x"]) if "x" in state else None
         if x is None or x.shape != (self.size,) or x.dtype != self.dtype:
             raise ValueError(f"state['x'] must be {self.dtype} of shape ({self.size},)")
+        if not np.all(np.isfinite(x)):
+            raise ValueError("state['x'] must be finite")
+        for name in ("theta", "sigma", "dt", "dtype"):
+            mine = self.dtype.name if name == "dtype" else getattr(self, name)
+            if name in state and (type(state[name]) is not type(mine) or state[name] != mine):
+                raise ValueError(f"state[{name!r}] is {state[name]!r}, this process has {mine!r}")
+        if "mu" in state:
+            mu = state["mu"]
+            if not (isinstance(mu, np.ndarray) and mu.dtype == self.dtype) or not np.array_equal(
+                mu, self.mu
+            ):
+                raise ValueError("state['mu'] differs from this process's mu")
         self._x = x.copy()
 
     def __repr__(self) -> str:

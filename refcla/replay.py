@@ -84,6 +84,7 @@ from refcla.sumtree import (
     tree_argmin,
     tree_descend,
     tree_fix_paths,
+    tree_rebuild,
     tree_set_one,
     tree_size,
     tree_swap,
@@ -319,6 +320,74 @@ def _is_real(x: object) -> bool:
     )
 
 
+# ------------------------------------------------------------------ checkpoint states
+#: Format tags of ``PrioritizedReplay.state_dict`` and ``BetaSchedule.state_dict``.
+STATE_FORMAT = "refcla.replay/1"
+BETA_STATE_FORMAT = "refcla.beta/1"
+
+
+def _state_value(state: object, key: str, where: str) -> object:
+    """``state[key]``, or a ``ValueError`` naming ``where`` and the missing key."""
+    if not isinstance(state, dict):
+        raise ValueError(f"{where} state must be a dict, got {type(state).__name__}")
+    if key not in state:
+        raise ValueError(f"{where} state is missing {key!r}")
+    return state[key]
+
+
+def _state_int(state: object, key: str, where: str, lo: int, hi: int | None = None) -> int:
+    """An exact int in ``[lo, hi]`` (``hi`` None: unbounded) from a state dict."""
+    v = _state_value(state, key, where)
+    if isinstance(v, np.ndarray) and v.shape == () and v.dtype.kind in "iu":
+        v = v.item()
+    if not _is_int(v) or v < lo or (hi is not None and v > hi):
+        top = "" if hi is None else f", <= {hi}"
+        raise ValueError(f"{where} state {key!r} must be an int >= {lo}{top}, got {v!r}")
+    return int(v)
+
+
+def _state_float(state: object, key: str, where: str) -> float:
+    """A finite real number from a state dict."""
+    v = _state_value(state, key, where)
+    if not _is_real(v) or not math.isfinite(v):
+        raise ValueError(f"{where} state {key!r} must be a finite real number, got {v!r}")
+    return float(v)
+
+
+def _state_array(
+    state: object, key: str, where: str, dtype: object, shape: tuple[int | None, ...]
+) -> np.ndarray:
+    """A NumPy array of exactly ``dtype`` and ``shape`` (``None``: any length) from a state."""
+    v = _state_value(state, key, where)
+    dt = np.dtype(dtype)
+    ok = (
+        isinstance(v, np.ndarray)
+        and v.dtype == dt
+        and v.ndim == len(shape)
+        and all(want is None or got == want for got, want in zip(v.shape, shape, strict=True))
+    )
+    if not ok:
+        dims = ", ".join("n" if d is None else str(d) for d in shape)
+        got = f"{v.dtype} {v.shape}" if isinstance(v, np.ndarray) else type(v).__name__
+        raise ValueError(f"{where} state {key!r} must be a {dt} array of shape ({dims}), got {got}")
+    return v
+
+
+def _check_config(state: object, where: str, expected: dict) -> None:
+    """The state's ``config`` must equal ``expected``; the error lists every difference."""
+    cfg = _state_value(state, "config", where)
+    if not isinstance(cfg, dict):
+        raise ValueError(f"{where} state 'config' must be a dict")
+    diff = [
+        f"{k} (state {cfg.get(k, '<missing>')!r}, buffer {v!r})"
+        for k, v in expected.items()
+        if k not in cfg or type(cfg[k]) is not type(v) or cfg[k] != v
+    ]
+    diff += [f"{k} (unknown)" for k in sorted(set(cfg) - set(expected))]
+    if diff:
+        raise ValueError(f"{where} state configuration differs: " + "; ".join(diff))
+
+
 class BetaSchedule:
     """β annealing: ``value(n) = min(end, start + increment * n)`` after ``n`` mini-batches.
 
@@ -365,6 +434,31 @@ class BetaSchedule:
     def current(self) -> float:
         """β that the next ``step()`` returns."""
         return self.value(self.n_batches)
+
+    def state_dict(self) -> dict[str, object]:
+        """``format``, ``start``, ``increment``, ``end`` and ``n_batches``: plain JSON values."""
+        return {
+            "format": BETA_STATE_FORMAT,
+            "start": self.start,
+            "increment": self.increment,
+            "end": self.end,
+            "n_batches": self.n_batches,
+        }
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Restore a :meth:`state_dict` of a schedule with the same start, increment and end.
+
+        Raises ``ValueError`` naming the entry; on error nothing changes.
+        """
+        if _state_value(state, "format", "beta") != BETA_STATE_FORMAT:
+            raise ValueError(f"beta state: format must be {BETA_STATE_FORMAT!r}")
+        for name in ("start", "increment", "end"):
+            if _state_float(state, name, "beta") != getattr(self, name):
+                raise ValueError(
+                    f"beta state {name!r} is {state[name]!r}, this schedule has "
+                    f"{getattr(self, name)!r}"
+                )
+        self.n_batches = _state_int(state, "n_batches", "beta", 0)
 
 
 class PrioritizedReplay:
@@ -536,6 +630,119 @@ class PrioritizedReplay:
     def segment(self, td_fn: object) -> None:
         """No-op for plain PER, so that the training loop treats every scheme alike."""
         return None
+
+    # ------------------------------------------------------------------ checkpoints
+    def _config(self) -> dict[str, object]:
+        return {
+            "capacity": self._capacity,
+            "obs_dim": self.obs_dim,
+            "act_dim": self.act_dim,
+            "alpha": self.alpha,
+            "epsilon": self.epsilon,
+            "dtype": self.dtype.name,
+            "weight_norm": self.weight_norm,
+            "replacement": self.replacement,
+            "track_lifetimes": self.lifetime is not None,
+        }
+
+    def state_dict(self) -> dict[str, object]:
+        """Everything needed to continue bit for bit, as plain JSON values and NumPy arrays.
+
+        ``format``, ``class``, ``config`` (the constructor's arguments), the counters
+        ``write_pointer``, ``size`` and ``steps``, copies of the storage arrays (``obs``,
+        ``act``, ``rew``, ``next_obs``, ``done``), the priorities ``p``, both trees
+        (``sums``, ``mins``), ``max_p``, and ``lifetime`` (``LifetimeTracker.state_dict``
+        or ``None``). No pickle is needed to store it (``numpy.savez`` and JSON).
+        """
+        return {
+            "format": STATE_FORMAT,
+            "class": "PrioritizedReplay",
+            "config": self._config(),
+            "write_pointer": self._wp,
+            "size": self._size,
+            "steps": self._steps,
+            "obs": self._obs.copy(),
+            "act": self._act.copy(),
+            "rew": self._rew.copy(),
+            "next_obs": self._next_obs.copy(),
+            "done": self._done.copy(),
+            "p": self._p.copy(),
+            "sums": self._sums.copy(),
+            "mins": self._mins.copy(),
+            "max_p": self._max_p.copy(),
+            "lifetime": None if self.lifetime is None else self.lifetime.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        """Restore a :meth:`state_dict` of a buffer built with the same arguments.
+
+        Everything is validated before anything changes (shapes, dtypes, the counters'
+        invariants, finite priorities, trees that are the function of their leaves), so
+        a foreign or crafted state can never drive a kernel out of bounds. Raises
+        ``ValueError`` naming the first bad entry.
+        """
+        where = "replay"
+        if _state_value(state, "format", where) != STATE_FORMAT:
+            raise ValueError(f"replay state: format must be {STATE_FORMAT!r}")
+        if _state_value(state, "class", where) != "PrioritizedReplay":
+            raise ValueError(
+                f"replay state: class must be 'PrioritizedReplay', not {state['class']!r}"
+            )
+        _check_config(state, where, self._config())
+        N = self._capacity
+        steps = _state_int(state, "steps", where, 0)
+        size = _state_int(state, "size", where, 0, N)
+        wp = _state_int(state, "write_pointer", where, 0, N - 1)
+        if size != min(steps, N):
+            raise ValueError(f"replay state: size {size} must equal min(steps, capacity)")
+        expected_wp = size % N if self._smallest else steps % N
+        if wp != expected_wp:
+            raise ValueError(f"replay state: write_pointer {wp} must be {expected_wp}")
+        dt = self.dtype
+        arrays = {
+            "obs": _state_array(state, "obs", where, dt, (N, self.obs_dim)),
+            "act": _state_array(state, "act", where, dt, (N, self.act_dim)),
+            "rew": _state_array(state, "rew", where, dt, (N,)),
+            "next_obs": _state_array(state, "next_obs", where, dt, (N, self.obs_dim)),
+            "done": _state_array(state, "done", where, np.bool_, (N,)),
+            "p": _state_array(state, "p", where, np.float64, (N,)),
+            "sums": _state_array(state, "sums", where, np.float64, self._sums.shape),
+            "mins": _state_array(state, "mins", where, np.float64, self._mins.shape),
+            "max_p": _state_array(state, "max_p", where, np.float64, (1,)),
+        }
+        p, sums, mins = arrays["p"], arrays["sums"], arrays["mins"]
+        if not (np.all(np.isfinite(p[:size])) and np.all(p[:size] > 0.0)):
+            raise ValueError("replay state: p must be finite and > 0 on the filled slots")
+        leaves = sums[self._tsize :]
+        if not (np.all(np.isfinite(leaves)) and np.all(leaves >= 0.0)):
+            raise ValueError("replay state: sums leaves must be finite and >= 0")
+        if np.any(leaves[size:] != 0.0) or (size and not np.all(leaves[:size] > 0.0)):
+            raise ValueError("replay state: sums leaves must be > 0 exactly on the filled slots")
+        check_s, check_m = sums.copy(), mins.copy()
+        tree_rebuild(check_s, check_m, self._tsize)
+        if not (np.array_equal(check_s, sums) and np.array_equal(check_m, mins)):
+            raise ValueError("replay state: sums/mins are not the trees of their leaves")
+        if mins.size:
+            filled = np.arange(self._tsize) < size
+            if not np.array_equal(mins[self._tsize :], np.where(filled, leaves, np.inf)):
+                raise ValueError("replay state: mins leaves must equal the filled sums leaves")
+        max_p = float(arrays["max_p"][0])
+        if not (math.isfinite(max_p) and max_p >= 1.0 and (size == 0 or max_p >= p[:size].max())):
+            raise ValueError("replay state: max_p must be finite, >= 1 and >= every p")
+        for name in ("obs", "act", "rew", "next_obs"):
+            if not np.all(np.isfinite(arrays[name])):
+                raise ValueError(f"replay state: {name} must be finite")
+        life = _state_value(state, "lifetime", where)
+        if (life is None) != (self.lifetime is None):
+            raise ValueError("replay state: lifetime must be present exactly when tracked")
+        if self.lifetime is not None:
+            self.lifetime.check_state(life, steps=steps)
+        # Everything checked: write in place (the kernels hold these array objects).
+        for name, arr in arrays.items():
+            getattr(self, "_" + name)[...] = arr
+        self._size, self._wp, self._steps = size, wp, steps
+        if self.lifetime is not None:
+            self.lifetime.load_state_dict(life, steps=steps)
 
     # ------------------------------------------------------------------ writing
     def _check_add(

@@ -44,10 +44,12 @@ from __future__ import annotations
 import csv
 import dataclasses
 import hashlib
+import io
 import json
+import math
 import os
-import pickle
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -59,9 +61,12 @@ __all__ = [
     "CheckpointError",
     "CHECKPOINT_NAME",
     "DivergenceError",
+    "RUN_FILES",
     "TrainConfig",
     "Trainer",
+    "check_memory",
     "load_checkpoint",
+    "replay_bytes",
     "save_checkpoint",
     "train",
 ]
@@ -139,28 +144,90 @@ class TrainConfig:
     """Pay the reward on the terminating step (Gym v2/v4 semantics)."""
 
     def validate(self) -> None:
-        """Raise ``ValueError`` naming the first invalid field."""
+        """Check every field's type exactly and its range; raise naming the first bad one.
+
+        ``TypeError`` for a wrong type (an int field rejects ``bool``, ``float`` and
+        ``str``; a float field accepts ``int`` and ``float`` but not ``bool`` or ``str``;
+        ``hidden`` is a non-empty tuple or list of ints >= 1), ``ValueError`` for a value
+        outside its range or an impossible combination (``batch_size`` larger than the
+        buffer: no mini-batch could ever be drawn; ``action_layer`` beyond the hidden
+        layers). Each message names the field and the allowed range (decision C5).
+        """
         from refcla import envs
         from refcla.schemes import SCHEMES
 
-        if self.task not in envs.TASKS:
-            raise ValueError(f"task must be one of {sorted(envs.TASKS)}, got {self.task!r}")
-        if self.scheme not in SCHEMES:
-            raise ValueError(f"scheme must be one of {list(SCHEMES)}, got {self.scheme!r}")
-        positive = ("steps", "batch_size", "eval_episodes", "eval_every")
-        for name in positive:
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
-        if self.capacity is not None and self.capacity < 1:
-            raise ValueError(f"capacity must be >= 1, got {self.capacity!r}")
-        if self.warmup < 0 or self.checkpoint_every < 0:
-            raise ValueError("warmup and checkpoint_every must be >= 0")
-        if self.dtype not in ("float64", "float32"):
-            raise ValueError(f"dtype must be 'float64' or 'float32', got {self.dtype!r}")
-        if not 0.0 < self.phi <= 1.0:
-            raise ValueError(f"phi must be in (0, 1], got {self.phi!r}")
-        if not 0.0 <= self.frozen_fraction <= 1.0:
-            raise ValueError(f"frozen_fraction must be in [0, 1], got {self.frozen_fraction!r}")
+        choices = {
+            "task": tuple(sorted(envs.TASKS)),
+            "scheme": tuple(SCHEMES),
+            "optimizer": ("adamax", "adam"),
+            "weight_norm": ("batch", "global"),
+            "dtype": ("float64", "float32"),
+        }
+        for name, allowed in choices.items():
+            v = getattr(self, name)
+            if not isinstance(v, str):
+                raise TypeError(f"{name} must be a string, one of {list(allowed)}; got {v!r}")
+            if v not in allowed:
+                raise ValueError(f"{name} must be one of {list(allowed)}, got {v!r}")
+        for name, (lo, nullable) in _INT_FIELDS.items():
+            v = getattr(self, name)
+            if v is None and nullable:
+                continue
+            what = f"an int >= {lo}" + (" or null" if nullable else "")
+            if not _is_exact_int(v):
+                raise TypeError(f"{name} must be {what}, got {_show(v)}")
+            if v < lo:
+                raise ValueError(f"{name} must be {what}, got {v!r}")
+        for name, (lo, hi, lo_open, hi_open, nullable) in _FLOAT_FIELDS.items():
+            v = getattr(self, name)
+            if v is None and nullable:
+                continue
+            rng = f"{'(' if lo_open else '['}{lo}, {hi}{')' if hi_open else ']'}"
+            what = f"a finite real number in {rng}" + (" or null" if nullable else "")
+            if not _is_exact_real(v):
+                raise TypeError(f"{name} must be {what}, got {_show(v)}")
+            ok = math.isfinite(v) and (lo < v if lo_open else lo <= v)
+            ok = ok and (v < hi if hi_open else v <= hi)
+            if not ok:
+                raise ValueError(f"{name} must be {what}, got {v!r}")
+        if not isinstance(self.terminal_reward, bool):
+            v = self.terminal_reward
+            raise TypeError(f"terminal_reward must be true or false, got {_show(v)}")
+        h = self.hidden
+        if not isinstance(h, tuple | list) or not h:
+            raise TypeError(f"hidden must be a non-empty list of ints >= 1, got {_show(h)}")
+        for i, w in enumerate(h):
+            if not _is_exact_int(w):
+                raise TypeError(f"hidden[{i}] must be an int >= 1, got {_show(w)}")
+            if w < 1:
+                raise ValueError(f"hidden[{i}] must be an int >= 1, got {w!r}")
+        if self.action_layer > len(h):
+            raise ValueError(
+                f"action_layer must be in [0, {len(h)}] (the number of hidden layers), "
+                f"got {self.action_layer}"
+            )
+        n = self.resolved_capacity()
+        if self.batch_size > n:
+            raise ValueError(
+                f"batch_size ({self.batch_size}) must be <= capacity ({n}): a mini-batch is "
+                "drawn only once the buffer holds batch_size transitions, so no update "
+                "would ever happen"
+            )
+
+    def notes(self) -> list[str]:
+        """Legal but probably unintended settings, one sentence each (the CLI prints them).
+
+        A run whose ``steps`` end before the first update (``warmup`` or ``batch_size``
+        too large) is allowed, e.g. as a random-policy baseline, and noted here
+        (decision C6).
+        """
+        first = max(self.warmup + 1, self.batch_size)
+        if self.steps < first:
+            return [
+                f"no network update will happen: the first comes at step {first} "
+                f"(warmup {self.warmup}, batch_size {self.batch_size}), after steps = {self.steps}"
+            ]
+        return []
 
     def resolved_capacity(self) -> int:
         """The buffer size N this run uses."""
@@ -176,21 +243,104 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> TrainConfig:
-        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``.
+
+        Values are taken as they are (no coercion): a JSON list for ``hidden`` becomes a
+        tuple of the same elements, and :meth:`validate` judges the types.
+        """
+        if not isinstance(d, dict):
+            raise TypeError(f"a TrainConfig must be a JSON object of fields, got {_show(d)}")
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(d) - names
         if unknown:
-            raise ValueError(f"unknown TrainConfig fields: {sorted(unknown)}")
+            raise ValueError(
+                f"unknown TrainConfig fields: {sorted(unknown)}; known fields: {sorted(names)}"
+            )
         d = dict(d)
-        if "hidden" in d:
-            d["hidden"] = tuple(int(h) for h in d["hidden"])
+        if isinstance(d.get("hidden"), list):
+            d["hidden"] = tuple(d["hidden"])
         return cls(**d)
+
+    def run_name(self) -> str:
+        """Default run folder name: ``<task>-<scheme>-N<capacity>-seed<seed>[-<hash>]``.
+
+        ``<hash>`` (8 hex digits) is added when any other field except ``steps`` differs
+        from its default: the sha256 of the sorted JSON of those fields. Two configs that
+        differ in anything but ``steps`` therefore never share a folder; ``steps`` is left
+        out because a longer run of the same config extends it (``--resume --steps``;
+        decision C3).
+        """
+        base = f"{self.task}-{self.scheme}-N{self.resolved_capacity()}-seed{self.seed}"
+        defaults = TrainConfig().to_dict()
+        skip = ("task", "scheme", "capacity", "seed", "steps")
+        diff = {}
+        for k, v in self.to_dict().items():
+            if k in skip:
+                continue
+            if k in _FLOAT_FIELDS and _is_exact_real(v):
+                v = float(v)
+            if v != defaults[k]:
+                diff[k] = v
+        if not diff:
+            return base
+        blob = json.dumps(diff, sort_keys=True, separators=(",", ":")).encode()
+        return f"{base}-{hashlib.sha256(blob).hexdigest()[:8]}"
+
+
+def _is_exact_int(v: object) -> bool:
+    return isinstance(v, int | np.integer) and not isinstance(v, bool | np.bool_)
+
+
+def _is_exact_real(v: object) -> bool:
+    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(
+        v, bool | np.bool_
+    )
+
+
+def _show(v: object) -> str:
+    return f"{type(v).__name__} {v!r}"
+
+
+#: Integer fields: (smallest value, None allowed).
+_INT_FIELDS = {
+    "capacity": (1, True),
+    "steps": (1, False),
+    "seed": (0, False),
+    "warmup": (0, False),
+    "batch_size": (1, False),
+    "action_layer": (0, False),
+    "n_segments": (1, False),
+    "explore_until": (0, True),
+    "eval_every": (1, False),
+    "eval_episodes": (1, False),
+    "checkpoint_every": (0, False),
+}
+
+_INF = float("inf")
+#: Real fields: (low, high, low open, high open, None allowed).
+_FLOAT_FIELDS = {
+    "gamma": (0.0, 1.0, False, False, False),
+    "tau": (0.0, 1.0, True, False, False),
+    "actor_lr": (0.0, _INF, True, True, False),
+    "critic_lr": (0.0, _INF, True, True, False),
+    "critic_weight_decay": (0.0, _INF, False, True, False),
+    "alpha": (0.0, _INF, False, True, False),
+    "beta0": (0.0, 1.0, False, False, False),
+    "beta_increment": (0.0, _INF, False, True, False),
+    "epsilon": (0.0, _INF, True, True, False),
+    "tanh_c": (0.0, _INF, True, True, True),
+    "phi": (0.0, 1.0, True, False, False),
+    "frozen_fraction": (0.0, 1.0, False, False, False),
+    "ou_theta": (0.0, _INF, False, True, False),
+    "ou_sigma": (0.0, _INF, False, True, False),
+    "ou_dt": (0.0, _INF, True, True, True),
+}
 
 
 _PENDULUM_TASKS = ("inverted_pendulum", "inverted_double_pendulum")
 
 #: File name of a run folder's checkpoint (the sweep runner resumes from it too).
-CHECKPOINT_NAME = "checkpoint.pkl"
+CHECKPOINT_NAME = "checkpoint.npz"
 
 #: Default buffer size per task when ``capacity`` is not given.
 DEFAULT_CAPACITY = {"inverted_pendulum": 1_000, "inverted_double_pendulum": 669}
@@ -198,6 +348,78 @@ DEFAULT_CAPACITY = {"inverted_pendulum": 1_000, "inverted_double_pendulum": 669}
 #: Deterministic evaluation return that counts as reaching the task (issue acceptance):
 #: the maximum 1000 on the inverted pendulum, the solved threshold 9100 on the double.
 EVAL_TARGET = {"inverted_pendulum": 1000.0, "inverted_double_pendulum": 9100.0}
+
+
+#: Files a run writes into its folder (``--overwrite`` removes exactly these; decision C4).
+RUN_FILES = (
+    "config.json",
+    "episodes.csv",
+    "eval.csv",
+    "lifetimes.npz",
+    "summary.json",
+    CHECKPOINT_NAME,
+    CHECKPOINT_NAME + ".tmp",
+    "checkpoint.pkl",  # refcla 0.1
+    "checkpoint.pkl.tmp",
+    "diverged.txt",
+    "error.txt",  # written by the sweep runner
+)
+
+
+def replay_bytes(config: TrainConfig) -> int:
+    """Bytes the run's replay buffer allocates up front (storage, trees, lifetimes, CLA).
+
+    Computed from the task's observation and action sizes, the capacity and the dtype,
+    without allocating anything.
+    """
+    from refcla import envs
+    from refcla.sumtree import tree_size
+
+    spec = envs.TASKS[config.task]
+    n = config.resolved_capacity()
+    item = 8 if config.dtype == "float64" else 4
+    per_slot = (2 * spec.obs_dim + spec.act_dim + 1) * item + 1 + 8  # s, s', a, r; done; p
+    per_slot += 16  # lifetime birth and swap count
+    trees = 2 * tree_size(n) * 8
+    if config.weight_norm == "global" or config.scheme == "per+smallest":
+        trees *= 2
+    if config.scheme == "per+cla":
+        per_slot += 3 * 8  # segment_of, list_addr, the follow scratch
+    return n * per_slot + trees
+
+
+def _available_memory() -> int | None:
+    """MemAvailable from /proc/meminfo (Linux), else the physical memory, else None."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(config: TrainConfig) -> None:
+    """Raise ``ValueError`` naming ``capacity`` when the buffer cannot fit in memory.
+
+    Compares :func:`replay_bytes` with the memory available now (decision C8); the check
+    is skipped where that cannot be read.
+    """
+    need = replay_bytes(config)
+    have = _available_memory()
+    if have is not None and need > have:
+        raise ValueError(
+            f"capacity {config.resolved_capacity()} needs {_gib(need)} of replay memory, "
+            f"more than the {_gib(have)} available"
+        )
+
+
+def _gib(n: int) -> str:
+    return f"{n / 2**30:.3g} GiB"
 
 
 class DivergenceError(FloatingPointError):
@@ -208,47 +430,167 @@ class CheckpointError(ValueError):
     """A checkpoint file is truncated, corrupted, foreign or from another config."""
 
 
-_MAGIC = b"REFCLA-CHECKPOINT-1\n"
+#: First line of a checkpoint file (format 2: a sha256 line, then an ``.npz`` body).
+_MAGIC = b"REFCLA-CHECKPOINT-2\n"
+#: First line of the refcla 0.1 checkpoints, which were pickles: refused unread.
+_OLD_MAGIC = b"REFCLA-CHECKPOINT-1\n"
+_DIGEST_PREFIX = b"sha256:"
+_HEADER_LEN = len(_MAGIC) + len(_DIGEST_PREFIX) + 64 + 1
+#: Name of the uint8 array that holds the UTF-8 JSON metadata inside the ``.npz``.
+_META = "__meta__"
+#: Format tag of the metadata and of ``Trainer.state``.
+CHECKPOINT_FORMAT = "refcla.checkpoint/2"
+TRAIN_STATE_FORMAT = "refcla.train/2"
+
+
+def _split(obj: object, arrays: dict[str, np.ndarray], path: str) -> object:
+    """JSON-ready copy of ``obj`` with every NumPy array moved into ``arrays``."""
+    if isinstance(obj, np.ndarray | np.generic):
+        a = np.asarray(obj)
+        if a.dtype.hasobject:
+            raise TypeError(f"checkpoint value {path!r} is an object array (needs pickle)")
+        key = path or "root"
+        arrays[key] = a
+        return {"$array": key}
+    if isinstance(obj, dict):
+        out = {}
+        for k, v in obj.items():
+            if not isinstance(k, str) or k == "$array":
+                raise TypeError(f"checkpoint key {k!r} under {path!r} must be a string")
+            out[k] = _split(v, arrays, f"{path}/{k}" if path else k)
+        return out
+    if isinstance(obj, list | tuple):
+        return [_split(v, arrays, f"{path}/{i}") for i, v in enumerate(obj)]
+    if obj is None or isinstance(obj, bool | int | str):
+        return obj
+    if isinstance(obj, float):
+        if not math.isfinite(obj):
+            raise ValueError(f"checkpoint value {path!r} is not finite ({obj!r})")
+        return obj
+    raise TypeError(
+        f"checkpoint value {path!r} is a {type(obj).__name__}, not a JSON value or an array"
+    )
+
+
+def _join(obj: object, arrays: dict[str, np.ndarray], used: set[str], path: Path) -> object:
+    """Inverse of :func:`_split`: put the arrays back in place of their markers."""
+    if isinstance(obj, dict):
+        if set(obj) == {"$array"}:
+            key = obj["$array"]
+            if not isinstance(key, str) or key not in arrays:
+                raise CheckpointError(f"{path} refers to a missing array {key!r}")
+            used.add(key)
+            return arrays[key]
+        return {k: _join(v, arrays, used, path) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_join(v, arrays, used, path) for v in obj]
+    return obj
+
+
+def _refuse_constant(name: str) -> object:
+    raise ValueError(f"non-finite number {name} (JSON has none)")
 
 
 def save_checkpoint(path: str | os.PathLike, payload: dict) -> None:
-    """Write ``payload`` atomically (temp file, fsync, rename) with a sha256 trailer."""
+    """Write ``payload`` atomically (temp file, fsync, rename) without pickle (decision C1).
+
+    ``payload`` is a dict of plain JSON values (dict, list, str, int, float, bool, None)
+    and NumPy arrays, nested freely. The file is the line ``REFCLA-CHECKPOINT-2``, the
+    line ``sha256:<64 hex digits>`` of everything after it, then an ``.npz`` (zip)
+    body: one entry per array plus ``__meta__``, a uint8 array holding the UTF-8 JSON
+    of the payload with each array replaced by ``{"$array": name}``.
+    """
     path = Path(path)
-    body = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
-    digest = hashlib.sha256(body).digest()
+    arrays: dict[str, np.ndarray] = {}
+    tree = _split(payload, arrays, "")
+    meta = json.dumps(
+        {"format": CHECKPOINT_FORMAT, "refcla_version": __version__, "payload": tree},
+        allow_nan=False,
+        separators=(",", ":"),
+    ).encode("utf-8")
+    if _META in arrays:
+        raise ValueError(f"checkpoint key {_META!r} is reserved")
+    buf = io.BytesIO()
+    np.savez(buf, **arrays, **{_META: np.frombuffer(meta, dtype=np.uint8)})
+    body = buf.getvalue()
+    digest = hashlib.sha256(body).hexdigest().encode("ascii")
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(_MAGIC)
-        fh.write(len(body).to_bytes(8, "little"))
-        fh.write(body)
-        fh.write(digest)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(_MAGIC + _DIGEST_PREFIX + digest + b"\n")
+            fh.write(body)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def load_checkpoint(path: str | os.PathLike) -> dict:
-    """Read a checkpoint written by :func:`save_checkpoint`, checking magic, length and hash."""
+    """Read a checkpoint written by :func:`save_checkpoint`; never runs code from the file.
+
+    The magic line and the sha256 of the body are checked before anything is parsed;
+    the body is read with ``numpy.load(..., allow_pickle=False)`` and the metadata with
+    ``json.loads``. A refcla 0.1 pickle checkpoint, a truncated, corrupted or foreign
+    file, an object array or a malformed payload raises ``CheckpointError`` naming the
+    file. ``OSError`` (missing file, a folder, no permission) passes through.
+    """
     path = Path(path)
-    data = path.read_bytes()
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if data.startswith(_OLD_MAGIC) or data[:1] == b"\x80":
+        raise CheckpointError(
+            f"{path} is a refcla 0.1 checkpoint (a Python pickle) and is refused unread: "
+            "loading a pickle can run arbitrary code, so it cannot be converted safely "
+            "either; re-run the training (checkpoints are now .npz + JSON)"
+        )
     if not data.startswith(_MAGIC):
         raise CheckpointError(f"{path} is not a refcla checkpoint (bad magic)")
-    off = len(_MAGIC)
-    if len(data) < off + 8 + 32:
-        raise CheckpointError(f"{path} is truncated")
-    n = int.from_bytes(data[off : off + 8], "little")
-    body = data[off + 8 : off + 8 + n]
-    digest = data[off + 8 + n :]
-    if len(body) != n or len(digest) != 32:
-        raise CheckpointError(f"{path} is truncated ({len(data)} bytes)")
-    if hashlib.sha256(body).digest() != digest:
-        raise CheckpointError(f"{path} is corrupted (sha256 mismatch)")
-    try:
-        return pickle.loads(body)
-    except (AttributeError, ImportError, ModuleNotFoundError, pickle.UnpicklingError) as exc:
+    header = data[len(_MAGIC) : _HEADER_LEN]
+    if len(data) < _HEADER_LEN or not (
+        header.startswith(_DIGEST_PREFIX) and header.endswith(b"\n")
+    ):
+        raise CheckpointError(f"{path} is truncated or corrupted (bad sha256 line)")
+    expected = header[len(_DIGEST_PREFIX) : -1]
+    body = data[_HEADER_LEN:]
+    if hashlib.sha256(body).hexdigest().encode("ascii") != expected:
         raise CheckpointError(
-            f"{path} was written by an incompatible refcla version ({exc})"
-        ) from exc
+            f"{path} is truncated or corrupted (sha256 mismatch over {len(body)} bytes)"
+        )
+    if not body.startswith(b"PK\x03\x04"):
+        raise CheckpointError(f"{path} has no .npz (zip) body after its header")
+    arrays: dict[str, np.ndarray] = {}
+    try:
+        with np.load(io.BytesIO(body), allow_pickle=False) as npz:
+            for name in npz.files:
+                value = npz[name]  # a member that is not .npy comes back as bytes
+                if not isinstance(value, np.ndarray):
+                    raise CheckpointError(f"{path} entry {name!r} is not a NumPy array")
+                arrays[name] = value
+    except ValueError as exc:
+        if "allow_pickle" in str(exc) or "Object arrays" in str(exc):
+            raise CheckpointError(
+                f"{path} holds an object array, which only pickle can read: refused"
+            ) from exc
+        raise CheckpointError(f"{path} has an unreadable array ({exc})") from exc
+    except (OSError, EOFError, zipfile.BadZipFile, MemoryError) as exc:
+        raise CheckpointError(f"{path} has an unreadable .npz body ({exc})") from exc
+    meta = arrays.pop(_META, None)
+    if meta is None or meta.dtype != np.uint8 or meta.ndim != 1:
+        raise CheckpointError(f"{path} has no {_META!r} metadata array")
+    try:
+        doc = json.loads(meta.tobytes().decode("utf-8"), parse_constant=_refuse_constant)
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise CheckpointError(f"{path} has malformed JSON metadata ({exc})") from exc
+    if not isinstance(doc, dict) or doc.get("format") != CHECKPOINT_FORMAT or "payload" not in doc:
+        raise CheckpointError(f"{path} metadata is not {CHECKPOINT_FORMAT!r}")
+    used: set[str] = set()
+    payload = _join(doc["payload"], arrays, used, path)
+    extra = sorted(set(arrays) - used)
+    if extra:
+        raise CheckpointError(f"{path} holds arrays its metadata does not use: {extra[:5]}")
+    return payload
 
 
 @dataclass
@@ -317,6 +659,7 @@ class Trainer:
         from refcla.schemes import make_replay, scheme_options
 
         config.validate()
+        check_memory(config)
         self.config = c = config
         self.spec = envs.TASKS[c.task]
         dtype = np.float64 if c.dtype == "float64" else np.float32
@@ -371,6 +714,7 @@ class Trainer:
         self.n_updates = 0
         self.wall = 0.0
         self._bound = float(self.spec.action_bound)
+        self._limit = float(np.finfo(dtype).max)  # largest value the buffer stores
 
     # -- one episode ------------------------------------------------------------------
     def _run_episode(self, stop_at: int) -> tuple[float, int]:
@@ -383,6 +727,10 @@ class Trainer:
         ts = self.env.reset()
         self.noise.reset()  # Alg. 1 l. 6
         obs = flat_observation(ts)  # Alg. 1 l. 7
+        if not np.all(np.abs(obs) <= self._limit):
+            raise DivergenceError(
+                f"the environment returned a non-finite observation at reset, step {self.t}"
+            )
         ret, length = 0.0, 0
         exploring = True
         while True:
@@ -401,7 +749,11 @@ class Trainer:
             rew = float(ts.reward)
             terminated = ts.last() and ts.discount == 0.0
             # Alg. 1 l. 11: store with the maximal priority at κ.
-            self.replay.add(obs, act, rew, next_obs, terminated)
+            try:
+                self.replay.add(obs, act, rew, next_obs, terminated)
+            except ValueError as exc:
+                self._check_env_values(rew, next_obs, exc)
+                raise
             self.t += 1
             ret += rew
             length += 1
@@ -432,8 +784,23 @@ class Trainer:
             _update_without_swaps(self.replay, batch.indices, td)
         self.n_updates += 1
 
+    def _check_env_values(self, rew: float, next_obs: np.ndarray, exc: Exception) -> None:
+        """Turn a non-finite reward or observation from the environment into divergence."""
+        step = self.t + 1
+        if not abs(rew) <= self._limit:
+            raise DivergenceError(
+                f"the environment returned a non-finite reward ({rew!r}) at step {step}"
+            ) from exc
+        if not np.all(np.abs(next_obs) <= self._limit):
+            raise DivergenceError(
+                f"the environment returned a non-finite observation at step {step}"
+            ) from exc
+
     def evaluate(self) -> list[float]:
-        """Deterministic evaluation: ``eval_episodes`` episodes without noise."""
+        """Deterministic evaluation: ``eval_episodes`` episodes without noise.
+
+        A non-finite reward or observation raises ``DivergenceError`` naming the step.
+        """
         from refcla.envs import flat_observation
 
         returns = []
@@ -441,8 +808,19 @@ class Trainer:
             ts = self.eval_env.reset()
             total = 0.0
             while not ts.last():
-                ts = self.eval_env.step(self.agent.act(flat_observation(ts)))
+                obs = flat_observation(ts)
+                if not np.all(np.isfinite(obs)):
+                    raise DivergenceError(
+                        f"the evaluation environment returned a non-finite observation "
+                        f"(evaluation at step {self.t})"
+                    )
+                ts = self.eval_env.step(self.agent.act(obs))
                 total += float(ts.reward)
+            if not math.isfinite(total):
+                raise DivergenceError(
+                    f"the evaluation environment returned a non-finite reward "
+                    f"(evaluation at step {self.t})"
+                )
             returns.append(total)
         return returns
 
@@ -458,6 +836,8 @@ class Trainer:
         out_dir = Path(out) if out is not None else None
         if out_dir is not None:
             out_dir.mkdir(parents=True, exist_ok=True)
+            # This run now owns the folder: a divergence note of an earlier attempt is stale.
+            (out_dir / "diverged.txt").unlink(missing_ok=True)
             (out_dir / "config.json").write_text(json.dumps(c.to_dict(), indent=2) + "\n")
         logs = _CsvLogs(out_dir, self.log) if out_dir is not None else None
         bar = None
@@ -565,8 +945,14 @@ class Trainer:
 
     # -- checkpoints --------------------------------------------------------------------
     def state(self) -> dict:
-        """Everything needed to continue bit for bit (taken at an episode boundary)."""
+        """Everything needed to continue bit for bit (taken at an episode boundary).
+
+        Plain JSON values and NumPy arrays only (decision C1): the config, the counters,
+        the logs, the agent's, buffer's, noise's and β schedule's ``state_dict``, the
+        ``bit_generator.state`` of every Generator and the environments' random states.
+        """
         return {
+            "format": TRAIN_STATE_FORMAT,
             "refcla_version": __version__,
             "config": self.config.to_dict(),
             "t": self.t,
@@ -575,45 +961,117 @@ class Trainer:
             "next_eval": self.next_eval,
             "next_checkpoint": self.next_checkpoint,
             "wall": self.wall,
-            "log": self.log,
+            "log": {
+                "episodes": [list(r) for r in self.log.episodes],
+                "evals": [list(r) for r in self.log.evals],
+                "fig4": [list(r) for r in self.log.fig4],
+            },
             "agent": self.agent.state_dict(),
-            "replay": self.replay,
-            "noise": self.noise,
-            "beta": self.beta,
-            "rngs": [g.bit_generator.state for g in self._rngs()],
+            "replay": self.replay.state_dict(),
+            "noise": self.noise.state_dict(),
+            "beta": self.beta.state_dict(),
+            "rngs": {name: g.bit_generator.state for name, g in self._named_rngs().items()},
             "env_random": _env_random_state(self.env),
             "eval_env_random": _env_random_state(self.eval_env),
         }
 
-    def _rngs(self) -> list[np.random.Generator]:
-        return [self.noise_rng, self.sample_rng, self.warmup_rng]
+    def _named_rngs(self) -> dict[str, np.random.Generator]:
+        return {"noise": self.noise_rng, "sample": self.sample_rng, "warmup": self.warmup_rng}
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write a checkpoint atomically."""
+        """Write a checkpoint atomically (:func:`save_checkpoint`)."""
         save_checkpoint(path, self.state())
 
     @classmethod
-    def resume(cls, path: str | os.PathLike) -> Trainer:
-        """Rebuild a trainer from a checkpoint written by :meth:`save`."""
-        state = load_checkpoint(path)
-        if not isinstance(state, dict) or "config" not in state or "agent" not in state:
+    def resume(cls, path: str | os.PathLike, steps: int | None = None) -> Trainer:
+        """Rebuild a trainer from a checkpoint written by :meth:`save`.
+
+        ``steps``, when given, replaces the run's ``config.steps`` (to extend it); it must
+        be at least the steps already taken. Any problem with the file, including a
+        missing or ill-typed entry, raises ``CheckpointError`` naming the file and the
+        entry; nothing in the file is ever executed.
+        """
+        path = Path(path)
+        return cls.from_state(load_checkpoint(path), path, steps=steps)
+
+    @classmethod
+    def from_state(
+        cls, state: dict, path: str | os.PathLike = "<state>", steps: int | None = None
+    ) -> Trainer:
+        """Rebuild a trainer from :meth:`state` (as :func:`load_checkpoint` returns it).
+
+        ``path`` names the source in error messages; ``steps`` as for :meth:`resume`.
+        """
+        path = Path(path)
+        if not isinstance(state, dict) or state.get("format") != TRAIN_STATE_FORMAT:
             raise CheckpointError(f"{path} is not a refcla training checkpoint")
-        trainer = cls(TrainConfig.from_dict(state["config"]))
-        trainer.t = state["t"]
-        trainer.episode = state["episode"]
-        trainer.n_updates = state["n_updates"]
-        trainer.next_eval = state["next_eval"]
-        trainer.next_checkpoint = state["next_checkpoint"]
-        trainer.wall = state["wall"]
-        trainer.log = state["log"]
-        trainer.agent.load_state_dict(state["agent"])
-        trainer.replay = state["replay"]
-        trainer.noise = state["noise"]
-        trainer.beta = state["beta"]
-        for g, s in zip(trainer._rngs(), state["rngs"], strict=True):
-            g.bit_generator.state = s
-        _set_env_random_state(trainer.env, state["env_random"])
-        _set_env_random_state(trainer.eval_env, state["eval_env_random"])
+
+        def need(key: str, kind: type | tuple[type, ...] = object) -> object:
+            if key not in state:
+                raise CheckpointError(f"{path} is missing the entry {key!r}")
+            v = state[key]
+            ok = _is_exact_int(v) if kind is int else isinstance(v, kind)
+            if not ok:
+                raise CheckpointError(f"{path} entry {key!r} has the wrong type ({_show(v)})")
+            if kind is int and v < 0:
+                raise CheckpointError(f"{path} entry {key!r} must be >= 0, got {v}")
+            return v
+
+        cfg = need("config", dict)
+        counters = {k: need(k, int) for k in ("t", "episode", "n_updates")}
+        counters.update({k: need(k, int) for k in ("next_eval", "next_checkpoint")})
+        wall = need("wall", (int, float))
+        log = need("log", dict)
+        sections = {k: need(k, dict) for k in ("agent", "replay", "noise", "beta", "rngs")}
+        env_random = need("env_random", dict)
+        eval_env_random = need("eval_env_random", dict)
+        try:
+            config = TrainConfig.from_dict(cfg)
+            config.validate()
+        except (TypeError, ValueError) as exc:
+            raise CheckpointError(f"{path} holds an invalid config: {exc}") from exc
+        if steps is not None:
+            if not _is_exact_int(steps):
+                raise TypeError(f"steps must be an int, got {_show(steps)}")
+            if steps < counters["t"]:
+                raise ValueError(
+                    f"steps ({steps}) must be >= the {counters['t']} steps the checkpoint "
+                    "has already taken"
+                )
+            config.steps = steps
+        rows = {}
+        for name, width in (("episodes", 4), ("evals", 4), ("fig4", None)):
+            r = log.get(name)
+            if not isinstance(r, list) or not all(
+                isinstance(row, list)
+                and (width is None or len(row) == width)
+                and all(_is_exact_real(x) for x in row)
+                for row in r
+            ):
+                raise CheckpointError(f"{path} entry 'log/{name}' must be a list of number rows")
+            rows[name] = [tuple(row) for row in r]
+        trainer = cls(config)
+        try:
+            trainer.agent.load_state_dict(sections["agent"])
+            trainer.replay.load_state_dict(sections["replay"])
+            trainer.noise.load_state_dict(sections["noise"])
+            trainer.beta.load_state_dict(sections["beta"])
+            rng_states = sections["rngs"]
+            for name, g in trainer._named_rngs().items():
+                if name not in rng_states:
+                    raise ValueError(f"rngs is missing {name!r}")
+                g.bit_generator.state = rng_states[name]
+            _set_env_random_state(trainer.env, env_random)
+            _set_env_random_state(trainer.eval_env, eval_env_random)
+        except (TypeError, ValueError, KeyError) as exc:
+            raise CheckpointError(f"{path}: {exc}") from exc
+        trainer.t = counters["t"]
+        trainer.episode = counters["episode"]
+        trainer.n_updates = counters["n_updates"]
+        trainer.next_eval = counters["next_eval"]
+        trainer.next_checkpoint = counters["next_checkpoint"]
+        trainer.wall = float(wall)
+        trainer.log = _Log(rows["episodes"], rows["evals"], rows["fig4"])
         return trainer
 
 
@@ -623,20 +1081,39 @@ def _update_without_swaps(replay: object, indices: np.ndarray, td: np.ndarray) -
     (inner if inner is not None else replay).update_priorities(indices, td)
 
 
-def _env_random_state(env: object) -> object:
-    """The state of the random stream an environment's resets draw from."""
+def _env_random_state(env: object) -> dict:
+    """The state of the random stream an environment's resets draw from, as JSON + arrays."""
     task = env.task
     if isinstance(getattr(task, "rng", None), np.random.Generator):
-        return task.rng.bit_generator.state
-    return task.random.get_state()  # dm_control suite tasks: a RandomState
+        return {"kind": "Generator", "state": task.rng.bit_generator.state}
+    name, key, pos, has_gauss, gauss = task.random.get_state()  # dm_control: a RandomState
+    return {
+        "kind": "RandomState",
+        "bit_generator": str(name),
+        "key": np.asarray(key),
+        "pos": int(pos),
+        "has_gauss": int(has_gauss),
+        "gauss": float(gauss),
+    }
 
 
-def _set_env_random_state(env: object, state: object) -> None:
+def _set_env_random_state(env: object, state: dict) -> None:
+    """Restore :func:`_env_random_state`; ``ValueError`` if it does not fit the env."""
     task = env.task
     if isinstance(getattr(task, "rng", None), np.random.Generator):
-        task.rng.bit_generator.state = state
-    else:
-        task.random.set_state(state)
+        if state.get("kind") != "Generator" or not isinstance(state.get("state"), dict):
+            raise ValueError("env_random must be a Generator state for this task")
+        task.rng.bit_generator.state = state["state"]
+        return
+    key = state.get("key")
+    if state.get("kind") != "RandomState" or not (
+        isinstance(key, np.ndarray) and key.dtype == np.uint32 and key.shape == (624,)
+    ):
+        raise ValueError("env_random must be a RandomState state (uint32 key of 624)")
+    pos, has_gauss, gauss = state.get("pos"), state.get("has_gauss"), state.get("gauss")
+    if not (_is_exact_int(pos) and _is_exact_int(has_gauss) and _is_exact_real(gauss)):
+        raise ValueError("env_random pos/has_gauss/gauss must be numbers")
+    task.random.set_state((state.get("bit_generator"), key, pos, has_gauss, float(gauss)))
 
 
 def _int_seed(ss: np.random.SeedSequence) -> int:

@@ -43,7 +43,7 @@ def test_outputs_written(tmp_path):
         "eval.csv",
         "lifetimes.npz",
         "summary.json",
-        "checkpoint.pkl",
+        "checkpoint.npz",
     ):
         assert (tmp_path / name).exists(), name
     assert summary["steps"] == 1200
@@ -97,7 +97,7 @@ def test_resume_is_bit_identical(tmp_path, kill_at):
     victim.env.step = step
     with pytest.raises(_Killed):
         victim.run(tmp_path / "run")
-    resumed = Trainer.resume(tmp_path / "run" / "checkpoint.pkl")
+    resumed = Trainer.resume(tmp_path / "run" / "checkpoint.npz")
     assert resumed.t < kill_at
     resumed.run(tmp_path / "run")
 
@@ -148,7 +148,7 @@ def test_divergence_stops_with_step_and_keeps_checkpoint(tmp_path):
     with pytest.raises(DivergenceError, match="step 700"):
         trainer.run(tmp_path)
     assert (tmp_path / "diverged.txt").exists()
-    kept = load_checkpoint(tmp_path / "checkpoint.pkl")
+    kept = load_checkpoint(tmp_path / "checkpoint.npz")
     assert kept["t"] < 700
     for v in kept["agent"].values():
         if isinstance(v, np.ndarray) and v.dtype.kind == "f":
