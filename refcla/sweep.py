@@ -105,6 +105,7 @@ import argparse
 import contextlib
 import csv
 import dataclasses
+import errno
 import hashlib
 import importlib
 import io
@@ -169,15 +170,30 @@ _EVAL_COLUMNS = ("step", "mean_return", "min_return", "max_return")
 def load_spec(path: str | os.PathLike) -> dict:
     """Read a sweep spec from a ``.toml`` (Python >= 3.11) or ``.json`` file.
 
-    Returns the raw dict; :func:`resolve_spec` checks it. Raises ``ValueError`` for an
-    unknown suffix, or for TOML on a Python without ``tomllib``.
+    Returns the raw dict; :func:`resolve_spec` checks it. Every problem with the file is
+    one line naming it: ``FileNotFoundError`` when it does not exist, ``ValueError``
+    for anything else (an unknown suffix, a folder, unreadable or non-UTF-8 bytes,
+    malformed TOML/JSON with its line and column, a top level that is not a table, or
+    TOML on a Python without ``tomllib``).
     """
     path = Path(path)
     if path.suffix not in (".json", ".toml"):
-        raise ValueError(f"spec must be a .toml or .json file, got {path.name!r}")
-    text = path.read_text(encoding="utf-8")
+        raise ValueError(f"spec {path}: must be a .toml or .json file, got {path.name!r}")
+    if path.is_dir():
+        raise ValueError(f"spec {path} is a folder, not a spec file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise FileNotFoundError(errno.ENOENT, "no such spec file", str(path)) from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"spec {path} is not UTF-8 text ({exc.reason})") from None
+    except OSError as exc:
+        raise ValueError(f"spec {path}: {exc.strerror or exc}") from None
     if path.suffix == ".json":
-        spec = json.loads(text)
+        try:
+            spec = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"spec {path} is not valid JSON: {exc}") from None
     else:
         try:
             import tomllib
@@ -186,9 +202,12 @@ def load_spec(path: str | os.PathLike) -> dict:
                 f"{path}: TOML specs need Python >= 3.11 (tomllib); write the same "
                 "structure as a .json spec instead"
             ) from exc
-        spec = tomllib.loads(text)
+        try:
+            spec = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"spec {path} is not valid TOML: {exc}") from None
     if not isinstance(spec, dict):
-        raise ValueError(f"{path}: a spec must be a table/object at the top level")
+        raise ValueError(f"spec {path}: a spec must be a table/object at the top level")
     spec.setdefault("name", path.stem)
     return spec
 
@@ -1097,11 +1116,17 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     raw = load_spec(args.spec)
     if args.run is not None:
         raw = dict(raw, run=args.run)
-    spec = resolve_spec(raw, full=args.full, seeds=args.seeds, overrides=_overrides(args.set))
+    overrides = _overrides(args.set)
+    try:
+        spec = resolve_spec(raw, full=args.full, seeds=args.seeds, overrides=overrides)
+    except (TypeError, ValueError) as exc:  # name the file the bad key came from
+        raise type(exc)(f"spec {args.spec}: {exc}") from None
     out = Path(args.out) if args.out else Path("runs") / "sweeps" / spec["name"]
     if args.collect:
         if not (out / "spec.json").exists():
-            raise FileNotFoundError(f"{out / 'spec.json'} not found: nothing to collect")
+            raise FileNotFoundError(
+                errno.ENOENT, "not found: nothing to collect", str(out / "spec.json")
+            )
         paths = collect(out, expand(spec))
         print("\n".join(str(p) for p in paths.values()))
         return 0
@@ -1168,8 +1193,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(["sweep", *(argv if argv is not None else sys.argv[1:])])
     try:
         return int(args.func(args) or 0)
-    except (ValueError, TypeError, FileNotFoundError) as exc:
-        print(f"refcla sweep: error: {exc}", file=sys.stderr)
+    except (ValueError, TypeError, OSError) as exc:
+        print(f"refcla sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
 
 
