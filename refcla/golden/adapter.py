@@ -366,17 +366,19 @@ class ExecClient(Client):
         return decode(outputs)
 
     def close(self) -> None:
-        """Close stdin and wait for the process (killed after 10 s)."""
-        if self.proc.poll() is None:
-            try:
-                assert self.proc.stdin is not None
-                self.proc.stdin.close()
-            except OSError:
-                pass
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self._kill()
+        """Close stdin and wait for the process (killed after 10 s); close the pipes."""
+        try:
+            assert self.proc.stdin is not None
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self._kill()
+        self._reader.join(timeout=5)
+        if self.proc.stdout is not None and not self._reader.is_alive():
+            self.proc.stdout.close()
 
 
 def load_adapter(spec: str) -> Any:
