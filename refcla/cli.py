@@ -3,20 +3,52 @@
 The parser is built from the standard library only, and each sub-command imports
 its implementation when it runs, so ``refcla --help`` and ``refcla --version``
 never load NumPy, Numba or MuJoCo.
+
+Every failure is one line on stderr, ``refcla <command>: error: <message>``, naming the
+argument or the file, and the exit code says what kind of failure it was (``EXIT_CODES``,
+decision C9).
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from refcla import __version__
 
 TASKS = ("inverted_pendulum", "inverted_double_pendulum")
 ALL_TASKS = TASKS + ("cartpole:balance", "cartpole:balance_sparse", "cartpole:two_poles")
 SCHEMES = ("uniform", "per", "per+cla", "per+smallest")
+
+#: Exit codes of every ``refcla`` command (decision C9).
+EXIT_CODES = {
+    0: "success",
+    1: "a check or test failed (golden verify/check, conformance), or an internal error",
+    2: "usage, configuration or file error (nothing was run)",
+    3: "the training run diverged (diverged.txt written, last good checkpoint kept)",
+    130: "interrupted (Ctrl-C); a train run keeps its last checkpoint",
+}
+
+_EPILOG = "exit codes:\n" + "\n".join(f"  {code:<4} {text}" for code, text in EXIT_CODES.items())
+
+#: The train flags that define a run's identity: with --resume they must match the
+#: checkpoint (only --steps may change; decision C3).
+_IDENTITY_FLAGS = ("task", "scheme", "capacity", "seed", "phi", "dtype")
+
+
+class UsageError(ValueError):
+    """A command-line mistake; the message names the flag (exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """``argparse`` with one-line errors: ``<prog>: error: <message>`` and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _cmd_memory(args: argparse.Namespace) -> int:
@@ -38,39 +70,173 @@ def _parse_value(text: str) -> object:
         return text
 
 
+def _read_config_file(name: str) -> dict:
+    """The JSON object of ``--config``; every problem is a ``UsageError`` naming the file."""
+    import json
+
+    path = Path(name)
+    if path.is_dir():
+        raise UsageError(f"--config {name} is a folder, not a JSON file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise UsageError(f"--config {name}: no such file") from None
+    except UnicodeDecodeError as exc:
+        raise UsageError(f"--config {name} is not UTF-8 text ({exc.reason})") from None
+    except OSError as exc:
+        raise UsageError(f"--config {name}: {exc.strerror or exc}") from None
+    try:
+        fields = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise UsageError(f"--config {name} is not valid JSON: {exc}") from None
+    if not isinstance(fields, dict):
+        raise UsageError(f"--config {name} must hold a JSON object of TrainConfig fields")
+    return fields
+
+
+def _config_fields(args: argparse.Namespace) -> tuple[dict, dict]:
+    """TrainConfig fields from --config, the named flags and --set; and the flag of each."""
+    fields: dict = {}
+    source: dict = {}
+    if args.config:
+        for k, v in _read_config_file(args.config).items():
+            fields[k] = v
+            source[k] = f"--config {args.config}"
+    for name in _IDENTITY_FLAGS + ("steps",):
+        value = getattr(args, name)
+        if value is not None:
+            fields[name] = value
+            source[name] = f"--{name}"
+    for item in args.set or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UsageError(f"--set expects KEY=VALUE, got {item!r}")
+        key = key.replace("-", "_")
+        fields[key] = _parse_value(value)
+        source[key] = f"--set {key}"
+    return fields, source
+
+
+def _check_out(out: Path, *, allow_existing: bool, overwrite: bool) -> list[Path]:
+    """Check ``--out`` before anything is written; return the files ``--overwrite`` clears.
+
+    A folder that does not exist yet must be creatable (its nearest existing ancestor a
+    writable folder). An existing folder must be writable and empty, unless
+    ``allow_existing`` (resuming into the checkpoint's own folder) or ``overwrite``
+    (then it may hold only refcla's own run files, which are returned; decision C4).
+    """
+    from refcla.train import RUN_FILES
+
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a folder")
+    if not out.exists():
+        parent = out
+        while not parent.exists():
+            if parent == parent.parent:
+                break
+            parent = parent.parent
+        if not parent.is_dir():
+            raise UsageError(f"--out {out}: {parent} is not a folder")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise UsageError(f"--out {out}: cannot create it, {parent} is not writable")
+        return []
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {out} is not writable")
+    entries = sorted(out.iterdir())
+    if not entries or allow_existing:
+        return []
+    if not overwrite:
+        raise UsageError(
+            f"--out {out} is not empty; pass --resume {out}/checkpoint.npz to continue "
+            "that run, --overwrite to replace it, or another --out"
+        )
+    foreign = [e for e in entries if e.name not in RUN_FILES or not e.is_file()]
+    if foreign:
+        raise UsageError(
+            f"--out {out} holds {foreign[0].name!r}, which refcla did not write; "
+            "--overwrite removes only run files, so move it or choose another --out"
+        )
+    return entries
+
+
+def _resume(args: argparse.Namespace):
+    """The trainer and output folder of ``refcla train --resume``."""
+    from refcla.train import _FLOAT_FIELDS, CheckpointError, TrainConfig, Trainer, load_checkpoint
+
+    if args.overwrite:
+        raise UsageError("--overwrite cannot be combined with --resume")
+    ck = Path(args.resume)
+    if ck.is_dir():
+        raise UsageError(f"--resume {ck} is a folder; give the checkpoint file in it")
+    if not ck.exists():
+        raise UsageError(f"--resume {ck}: no such file")
+    state = load_checkpoint(ck)
+    saved = state.get("config") if isinstance(state, dict) else None
+    if not isinstance(saved, dict):
+        raise CheckpointError(f"{ck} is not a refcla training checkpoint")
+    fields, source = _config_fields(args)
+    fields.pop("steps", None)
+    try:
+        current = TrainConfig.from_dict(saved)
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(f"{ck} holds an invalid config: {exc}") from exc
+    TrainConfig.from_dict({**saved, **fields}).validate()  # names a bad field first
+
+    def canon(key: str, value: object, cfg: TrainConfig) -> object:
+        if key == "capacity":
+            return TrainConfig(task=cfg.task, capacity=value).resolved_capacity()
+        if key in _FLOAT_FIELDS and value is not None:
+            return float(value)
+        return tuple(value) if key == "hidden" else value
+
+    for key, value in fields.items():
+        have = getattr(current, key)
+        if canon(key, value, current) != canon(key, have, current):
+            raise UsageError(
+                f"{source[key]} ({value!r}) would change the run being resumed "
+                f"({key} = {have!r} in {ck}); only --steps may change with --resume"
+            )
+    done = state.get("t")
+    if args.steps is not None and isinstance(done, int) and args.steps < done:
+        raise UsageError(
+            f"--steps {args.steps} is less than the {done} steps {ck} has already taken"
+        )
+    trainer = Trainer.from_state(state, ck, steps=args.steps)
+    out = Path(args.out) if args.out else ck.parent
+    same = out.exists() and out.resolve() == ck.parent.resolve()
+    _check_out(out, allow_existing=same, overwrite=False)
+    return trainer, out
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     import json
 
-    from refcla.train import DivergenceError, TrainConfig, Trainer
+    from refcla.train import CHECKPOINT_NAME, DivergenceError, TrainConfig, Trainer
 
     if args.resume:
-        trainer = Trainer.resume(args.resume)
-        out = args.out or str(__import__("pathlib").Path(args.resume).parent)
+        trainer, out = _resume(args)
+        clear: list[Path] = []
     else:
-        fields: dict = {}
-        if args.config:
-            with open(args.config) as fh:
-                fields.update(json.load(fh))
-        for name in ("task", "scheme", "capacity", "steps", "seed", "phi", "dtype"):
-            value = getattr(args, name)
-            if value is not None:
-                fields[name] = value
-        for item in args.set or []:
-            key, sep, value = item.partition("=")
-            if not sep:
-                raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
-            fields[key.replace("-", "_")] = _parse_value(value)
+        fields, _ = _config_fields(args)
         config = TrainConfig.from_dict(fields)
         config.validate()
-        out = args.out or (
-            f"runs/{config.task}-{config.scheme}-N{config.resolved_capacity()}-seed{config.seed}"
-        )
-        trainer = Trainer(config)
+        out = Path(args.out) if args.out else Path("runs") / config.run_name()
+        clear = _check_out(out, allow_existing=False, overwrite=args.overwrite)
+        trainer = Trainer(config)  # allocates; fails before anything is written
+    for note in trainer.config.notes():
+        print(f"refcla train: note: {note}", file=sys.stderr)
+    for path in clear:
+        path.unlink()
     try:
         summary = trainer.run(out, progress=not args.no_progress)
     except DivergenceError as exc:
         print(f"refcla train: diverged: {exc}; last good checkpoint kept in {out}", file=sys.stderr)
         return 3
+    except KeyboardInterrupt:
+        ck = out / CHECKPOINT_NAME
+        hint = f"; resume with refcla train --resume {ck}" if ck.exists() else ""
+        print(f"refcla train: interrupted{hint}", file=sys.stderr)
+        return 130
     print(json.dumps(summary, indent=2))
     print(f"results in {out}")
     return 0
@@ -78,14 +244,25 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``refcla`` command."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="refcla",
         description="Reference PER + CLA (Shen & Tsai, SiPS 2019) in DDPG on dm_control.",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"refcla {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("train", help="train DDPG with a replay scheme (Algorithm 1)")
+    p = sub.add_parser(
+        "train",
+        help="train DDPG with a replay scheme (Algorithm 1)",
+        description="Train DDPG with a replay scheme (Algorithm 1). The default folder is "
+        "runs/<task>-<scheme>-N<capacity>-seed<seed>, plus -<hash> of the other fields "
+        "that differ from their defaults (steps excepted). A non-empty --out is refused "
+        "unless --resume or --overwrite.",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--task", choices=ALL_TASKS, default=None, help="default: inverted_pendulum")
     p.add_argument("--scheme", choices=SCHEMES, default=None, help="default: per+cla")
     p.add_argument("--capacity", type=int, default=None, help="buffer size N (task default)")
@@ -98,7 +275,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--set", action="append", metavar="KEY=VALUE", help="any TrainConfig field, repeatable"
     )
-    p.add_argument("--resume", default=None, help="continue from a checkpoint file")
+    p.add_argument(
+        "--resume",
+        default=None,
+        metavar="CHECKPOINT",
+        help="continue from a checkpoint.npz; only --steps (>= steps done) may change",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the run in a non-empty --out (removes only refcla's run files)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_train)
 
@@ -119,20 +306,58 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _describe(exc: BaseException) -> str:
+    """One line for an exception, naming the file of an ``OSError``."""
+    if isinstance(exc, OSError):
+        what = {
+            errno.EROFS: "read-only file system",
+            errno.EACCES: "permission denied",
+            errno.EPERM: "operation not permitted",
+            errno.ENOSPC: "no space left on device",
+        }.get(exc.errno, exc.strerror or type(exc).__name__)
+        target = exc.filename if exc.filename is not None else "a file"
+        extra = f" -> {exc.filename2}" if exc.filename2 else ""
+        return f"{target}{extra}: {what}"
+    if isinstance(exc, MemoryError):
+        detail = str(exc) or "allocation failed"
+        return f"not enough memory ({detail}); try a smaller --capacity"
+    text = str(exc) or type(exc).__name__
+    return " ".join(text.split())  # one line
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``refcla`` console script."""
+    """Entry point of the ``refcla`` console script; returns the exit code (``EXIT_CODES``)."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error already printed
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     # refcla never renders: keep dm_control from probing for a display on import.
     os.environ.setdefault("MUJOCO_GL", "disable")
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 0
+    prog = f"refcla {args.command}"
     try:
         return int(args.func(args) or 0)
-    except (ValueError, TypeError, FileNotFoundError) as exc:
-        print(f"refcla {args.command}: error: {exc}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    except FloatingPointError as exc:  # DivergenceError outside a train run
+        print(f"{prog}: diverged: {_describe(exc)}", file=sys.stderr)
+        return 3
+    except (ValueError, TypeError, OSError, MemoryError) as exc:
+        print(f"{prog}: error: {_describe(exc)}", file=sys.stderr)
         return 2
+    except Exception as exc:  # a bug: still one line, with the type to report it by
+        if os.environ.get("REFCLA_TRACEBACK"):
+            raise
+        print(
+            f"{prog}: internal error: {type(exc).__name__}: {_describe(exc)} "
+            "(set REFCLA_TRACEBACK=1 for the traceback)",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -176,3 +176,129 @@ def test_explore_until_stops_swaps(tmp_path):
     # Experiences written after exploration and CLA stopped live exactly N steps.
     assert born_late.any()
     np.testing.assert_array_equal(life["lifetime"][born_late], 200)
+
+
+@pytest.mark.parametrize(
+    "field, value, exc",
+    [
+        ("capacity", 1.5, TypeError),
+        ("capacity", True, TypeError),
+        ("capacity", "40", TypeError),
+        ("capacity", 0, ValueError),
+        ("steps", 60.5, TypeError),
+        ("steps", "40", TypeError),
+        ("steps", False, TypeError),
+        ("steps", 0, ValueError),
+        ("seed", -1, ValueError),
+        ("seed", 1.0, TypeError),
+        ("warmup", -1, ValueError),
+        ("batch_size", 2.0, TypeError),
+        ("eval_every", 0, ValueError),
+        ("eval_every", None, TypeError),
+        ("eval_episodes", 0, ValueError),
+        ("checkpoint_every", -5, ValueError),
+        ("explore_until", -1, ValueError),
+        ("n_segments", 0, ValueError),
+        ("action_layer", 3, ValueError),
+        ("gamma", True, TypeError),
+        ("gamma", "0.9", TypeError),
+        ("gamma", 1.5, ValueError),
+        ("tau", 0.0, ValueError),
+        ("actor_lr", float("nan"), ValueError),
+        ("critic_lr", float("inf"), ValueError),
+        ("epsilon", 0, ValueError),
+        ("phi", 0.0, ValueError),
+        ("phi", "half", TypeError),
+        ("frozen_fraction", 1.5, ValueError),
+        ("tanh_c", -1.0, ValueError),
+        ("ou_dt", 0.0, ValueError),
+        ("beta0", 2.0, ValueError),
+        ("hidden", (16, 0), ValueError),
+        ("hidden", (16, 1.5), TypeError),
+        ("hidden", (16, True), TypeError),
+        ("hidden", (), TypeError),
+        ("hidden", "16", TypeError),
+        ("terminal_reward", 1, TypeError),
+        ("dtype", "float16", ValueError),
+        ("optimizer", "sgd", ValueError),
+        ("weight_norm", 3, TypeError),
+        ("task", None, TypeError),
+    ],
+)
+def test_validate_checks_types_exactly_and_names_the_field(field, value, exc):
+    with pytest.raises(exc, match=field.replace("hidden", r"hidden(\[\d\])?")):
+        small_config(**{field: value}).validate()
+
+
+def test_validate_accepts_ints_for_float_fields_and_none_where_allowed():
+    small_config(gamma=1, tau=1, phi=1, ou_dt=None, tanh_c=None, capacity=None).validate()
+    small_config(hidden=[8, 8]).validate()
+
+
+def test_from_dict_does_not_coerce():
+    c = TrainConfig.from_dict({"hidden": [16.0, 16]})
+    assert c.hidden == (16.0, 16)
+    with pytest.raises(TypeError, match=r"hidden\[0\]"):
+        c.validate()
+    with pytest.raises(TypeError, match="JSON object"):
+        TrainConfig.from_dict([1, 2])
+
+
+def test_batch_larger_than_the_buffer_is_an_error():
+    with pytest.raises(ValueError, match=r"batch_size \(100\) must be <= capacity \(50\)"):
+        small_config(capacity=50, batch_size=100).validate()
+
+
+def test_a_run_without_updates_is_allowed_but_noted(tmp_path):
+    cfg = small_config(steps=100, warmup=150)
+    cfg.validate()
+    assert cfg.notes() and "no network update" in cfg.notes()[0]
+    assert Trainer(cfg).run()["updates"] == 0
+    assert small_config().notes() == []
+
+
+def test_run_name_tells_configs_apart():
+    base = TrainConfig()
+    assert base.run_name() == "inverted_pendulum-per+cla-N1000-seed0"
+    assert TrainConfig(steps=10).run_name() == base.run_name()  # steps extend a run
+    assert TrainConfig(capacity=1000).run_name() == base.run_name()
+    assert TrainConfig(phi=1).run_name() == base.run_name()
+    names = {
+        TrainConfig(**kw).run_name()
+        for kw in [{}, {"phi": 0.5}, {"phi": 0.25}, {"dtype": "float32"}, {"eval_every": 10}]
+    }
+    assert len(names) == 5
+    assert TrainConfig(phi=0.5).run_name().startswith("inverted_pendulum-per+cla-N1000-seed0-")
+
+
+def test_capacity_that_cannot_fit_is_refused_before_allocating():
+    with pytest.raises(ValueError, match="capacity 1000000000000 needs .* GiB"):
+        Trainer(small_config(capacity=10**12))
+
+
+@pytest.mark.parametrize("what", ["reward", "observation"])
+def test_non_finite_environment_values_take_the_divergence_path(tmp_path, what):
+    trainer = Trainer(small_config(checkpoint_every=200))
+    original = trainer.env.step
+
+    def step(action):
+        ts = original(action)
+        if trainer.t + 1 >= 640:
+            if what == "reward":
+                ts = ts._replace(reward=float("nan"))
+            else:
+                obs = {
+                    k: np.full_like(np.asarray(v, dtype=float), np.inf)
+                    for k, v in ts.observation.items()
+                }
+                ts = ts._replace(observation=obs)
+        return ts
+
+    trainer.env.step = step
+    with pytest.raises(DivergenceError, match=f"non-finite {what}.*step 640"):
+        trainer.run(tmp_path)
+    assert "step 640" in (tmp_path / "diverged.txt").read_text()
+    kept = load_checkpoint(tmp_path / "checkpoint.npz")
+    assert 0 < kept["t"] < 640
+    resumed = Trainer.resume(tmp_path / "checkpoint.npz")
+    assert resumed.t == kept["t"]
