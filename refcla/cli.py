@@ -329,9 +329,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``refcla`` console script; returns the exit code (``EXIT_CODES``)."""
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error already printed
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    if extra:  # name the sub-command in the one line, as its own errors do
+        prog = f"refcla {args.command}" if getattr(args, "command", None) else "refcla"
+        print(
+            f"{prog}: error: unrecognized arguments: {' '.join(extra)} (see {prog} --help)",
+            file=sys.stderr,
+        )
+        return 2
     # refcla never renders: keep dm_control from probing for a display on import.
     os.environ.setdefault("MUJOCO_GL", "disable")
     if getattr(args, "func", None) is None:
