@@ -526,4 +526,9 @@ def test_a_tiny_real_training_sweep(tmp_path):
     assert report.ok, report.text()
     rows = _rows(tmp_path / "summary.csv")
     assert [r["steps"] for r in rows] == ["300", "300"]
+    from refcla.train import CHECKPOINT_NAME
+
+    # keep_checkpoints = false: the final checkpoint goes once a run is complete.
+    assert list(tmp_path.glob(f"runs/*/{CHECKPOINT_NAME}")) == []
+    assert len(list(tmp_path.glob("runs/*/.lock"))) == 2
     assert sum(int(r["episodes"]) for r in rows) == len(_rows(tmp_path / "episodes.csv"))
