@@ -402,7 +402,11 @@ def _driver(tmp_path: Path, body: str) -> str:
     script.write_text(
         _ANSWER
         + f"open({str(tmp_path / 'pid')!r}, 'w').write(str(os.getpid()))\n"
-        + "n = 0\nfor line in sys.stdin:\n    n += 1\n    req = json.loads(line)\n"
+        + "n = 0\nfor line in sys.stdin:\n    req = json.loads(line)\n"
+        + "    if req['method'] == 'capabilities':\n"
+        + "        print(json.dumps({'id': req['id'], 'skip': 'none'}), flush=True)\n"
+        + "        continue\n"
+        + "    n += 1\n"
         + textwrap.indent(textwrap.dedent(body), "    ")
     )
     return f"{sys.executable} {script}"

@@ -7,7 +7,9 @@ the test's own), decoded: arrays as NumPy arrays (float64, int64 or bool), scala
 ``dict`` whose keys include every key of the case's ``expected``; values may be NumPy
 arrays, nested lists or scalars. A method that is missing, or that raises
 ``NotImplementedError`` (or :class:`Skip`), makes the case *skipped*; any other exception
-fails the case with its message.
+fails the case with its message. An optional ``capabilities`` attribute (or method)
+declares what the adapter does not do, so that those cases and outputs are *n/a*
+(``refcla.golden.capabilities``).
 
 ``MODULE:OBJECT`` names an adapter: ``MODULE`` is imported, ``OBJECT`` is looked up in
 it (dots allowed), and a class is instantiated without arguments.
@@ -20,6 +22,10 @@ request per case and one response per request, in order::
     <- {"id": 7, "outputs": {...}}        or  {"id": 7, "skip": "why"}
                                           or  {"id": 7, "error": "message"}
 
+Before the first case the kit sends ``{"id": 0, "method": "capabilities", "inputs": {}}``
+once; the ``outputs`` of the answer declare what the driver can do
+(``refcla.golden.capabilities``), and a ``skip`` or ``error`` answer declares nothing.
+
 Inputs are sent in the typed encoding of the case files (``refcla.golden.format``);
 outputs may use it too, or plain JSON numbers and nested lists (a plain JSON number
 that must match exactly should be written with 17 significant digits, or as an
@@ -28,8 +34,8 @@ exit. Anything the process writes to stderr is passed through. Each response mus
 within ``--timeout`` seconds (default 60); after the first timeout, crash or lost step the
 command is stopped and the remaining cases are reported as not run.
 
-:data:`METHODS` lists every method with its unit, its inputs and its outputs; the
-reference adapter ``refcla.golden.adapters.refcla_adapter`` documents each in detail.
+:data:`METHODS` lists every method with its unit, its inputs and its outputs;
+``docs/cross-check.md`` ("Method reference") defines each input and output.
 """
 
 from __future__ import annotations
@@ -50,6 +56,8 @@ from refcla.golden.format import decode, encode
 
 __all__ = [
     "METHODS",
+    "NESTED_OUTPUTS",
+    "CAPABILITIES_METHOD",
     "Skip",
     "AdapterError",
     "Client",
@@ -152,6 +160,28 @@ METHODS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
 }
 
 
+#: method -> output -> the keys of each item of that output (a list of objects, one per
+#: step). Each such key is an output of its own in the report: ``steps.swaps``.
+NESTED_OUTPUTS: dict[str, dict[str, tuple[str, ...]]] = {
+    "classification_swap": {
+        "steps": (
+            "contents_before",
+            "classes",
+            "skips",
+            "acted_at",
+            "outcomes",
+            "swaps",
+            "s_ptr",
+            "contents_after",
+        )
+    },
+}
+
+#: The ``--exec`` request sent once before the first case (``"inputs": {}``); the
+#: answer's ``outputs`` is the capability declaration (``refcla.golden.capabilities``).
+CAPABILITIES_METHOD = "capabilities"
+
+
 class Skip(Exception):  # noqa: N818 - it is a signal, not an error
     """Raise from an adapter method to report the case as skipped (with a reason)."""
 
@@ -169,6 +199,12 @@ class Client:
         """Run one case; return its outputs or raise :class:`Skip`."""
         raise NotImplementedError
 
+    def capabilities(self) -> Any:
+        """The adapter's :class:`~refcla.golden.capabilities.Capabilities` (default: full)."""
+        from refcla.golden.capabilities import FULL
+
+        return FULL
+
     def close(self) -> None:
         """Release resources (end a subprocess)."""
 
@@ -185,6 +221,18 @@ class PythonClient(Client):
     def __init__(self, adapter: Any, name: str | None = None) -> None:
         self.adapter = adapter
         self.name = name or type(adapter).__name__
+        self._caps: Any = None
+
+    def capabilities(self) -> Any:
+        """The adapter's ``capabilities`` attribute (or method), validated once."""
+        from refcla.golden.capabilities import parse_capabilities
+
+        if self._caps is None:
+            doc = getattr(self.adapter, "capabilities", None)
+            if callable(doc):
+                doc = doc()
+            self._caps = parse_capabilities(doc, f"{self.name}: capabilities")
+        return self._caps
 
     def call(self, method: str, inputs: dict) -> dict:
         """Call ``adapter.method(**inputs)``; missing or ``NotImplementedError`` skips."""
@@ -272,6 +320,9 @@ class ExecClient(Client):
         self._reader.start()
         self._next_id = 1
         self._stopped: str | None = None
+        self._caps: Any = None
+        #: Set when the capabilities request failed (the report shows it as a note).
+        self.capabilities_note = ""
 
     def _read(self) -> None:
         assert self.proc.stdout is not None
@@ -347,7 +398,7 @@ class ExecClient(Client):
                     f"{self.name!r} sent a line that is not JSON: {line[:80]!r}"
                 ) from None
             got = response.get("id") if isinstance(response, dict) else None
-            if isinstance(got, int) and not isinstance(got, bool) and 0 < got < rid:
+            if isinstance(got, int) and not isinstance(got, bool) and 0 <= got < rid:
                 continue  # a stale duplicate of an answered (or abandoned) request
             if got != rid or isinstance(got, bool):
                 self._kill()
@@ -364,6 +415,33 @@ class ExecClient(Client):
         if not isinstance(outputs, dict):
             raise AdapterError(f"{self.name!r}: response {rid} has no 'outputs' object")
         return decode(outputs)
+
+    def capabilities(self) -> Any:
+        """Ask the command once (``{"method": "capabilities"}``) and validate the answer.
+
+        A ``skip`` or ``error`` answer declares nothing (refcla's full contract), so a
+        driver that predates the request keeps working. A driver that stops here raises
+        :class:`DriverStopped` like any case would.
+        """
+        from refcla.golden.capabilities import FULL, parse_capabilities
+
+        if self._caps is None:
+            if self._next_id == 1:
+                self._next_id = 0  # the capabilities request is id 0; cases count from 1
+            try:
+                doc = self.call(CAPABILITIES_METHOD, {})
+            except Skip:
+                self._caps = FULL
+            except DriverStopped:
+                raise
+            except AdapterError as exc:
+                self.capabilities_note = (
+                    f"the capabilities request failed ({exc}); refcla's full contract assumed"
+                )
+                self._caps = FULL
+            else:
+                self._caps = parse_capabilities(doc, f"{self.name!r}: capabilities")
+        return self._caps
 
     def close(self) -> None:
         """Close stdin and wait for the process (killed after 10 s); close the pipes."""

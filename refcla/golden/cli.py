@@ -26,13 +26,18 @@ def _units(text: str | None) -> list[str] | None:
     return [u.strip() for u in text.split(",") if u.strip()] if text else None
 
 
-def _print_report(report: object, as_json: bool) -> None:
+def _print_report(report: object, args: argparse.Namespace) -> None:
+    """The JSON report, or the table (``-v``: every output) or, with ``-q``, the count."""
     import json
 
-    if as_json:
+    if args.json:
         print(json.dumps(report.to_json(), indent=2))  # type: ignore[attr-defined]
+    elif args.quiet:
+        print(report.summary_line())  # type: ignore[attr-defined]
+        for note in report.notes:  # type: ignore[attr-defined]
+            print(f"note: {note}")
     else:
-        print(report.format_table())  # type: ignore[attr-defined]
+        print(report.format_table(verbose=args.verbose))  # type: ignore[attr-defined]
 
 
 def _fail(action: str, exc: BaseException, code: int) -> int:
@@ -61,7 +66,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         report = verify(args.data, _units(args.units), include_slow=args.slow)
     except GoldenFormatError as exc:
         return _fail("verify", exc, 1)
-    _print_report(report, args.json)
+    _print_report(report, args)
     return 0 if report.ok else 1
 
 
@@ -94,7 +99,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
         )
     except (AdapterError, GoldenFormatError) as exc:
         return _fail("check", exc, 1)
-    _print_report(report, args.json)
+    _print_report(report, args)
     return 0 if report.ok else 1
 
 
@@ -116,6 +121,13 @@ def add_golden_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
         )
         q.add_argument("--slow", action="store_true", help="also run the slow cases")
         q.add_argument("--json", action="store_true", help="print the report as JSON")
+        loud = q.add_mutually_exclusive_group()
+        loud.add_argument(
+            "-q", "--quiet", action="store_true", help="print only the one-line count"
+        )
+        loud.add_argument(
+            "-v", "--verbose", action="store_true", help="a row per output of every unit"
+        )
 
     q = sub.add_parser("verify", help="check the installed refcla against the shipped files")
     common(q)

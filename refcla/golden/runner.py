@@ -29,7 +29,19 @@ import numpy as np
 from refcla.golden.adapter import AdapterError, Client, DriverStopped, Skip
 from refcla.golden.format import GoldenFormatError, check_file, data_dir, decode, read_json
 
-__all__ = ["Case", "Mismatch", "Result", "Report", "load_cases", "compare", "run_cases"]
+__all__ = [
+    "Case",
+    "Mismatch",
+    "OutputVerdict",
+    "Result",
+    "Report",
+    "MASS_ALIASES",
+    "MASS_RTOL",
+    "load_cases",
+    "compare",
+    "compare_outputs",
+    "run_cases",
+]
 
 
 @dataclass(frozen=True)
@@ -82,19 +94,44 @@ def _show(x: Any) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-@dataclass
-class Result:
-    """The outcome of one case: ``pass``, ``fail``, ``skip`` or ``error``."""
+#: Verdicts of one output of one case.
+OUTPUT_STATUSES = ("pass", "fail", "n/a")
 
-    case: Case
+
+@dataclass
+class OutputVerdict:
+    """One output of one case: ``pass``, ``fail`` (with its first difference) or ``n/a``."""
+
     status: str
     detail: str = ""
     mismatch: Mismatch | None = None
 
 
 @dataclass
+class Result:
+    """The outcome of one case: ``pass``, ``fail``, ``error``, ``n/a`` or ``skip``.
+
+    ``outputs`` holds a verdict per output (``steps.swaps`` for each key of a list of
+    steps) when the case ran. A case passes when every applicable output passes, fails
+    when one fails, is ``n/a`` when no output applies (or it needs a capability the
+    adapter lacks), ``error`` when the adapter raised, and ``skip`` when the method is
+    not implemented or the case was not asked for (slow, refcla-only).
+    """
+
+    case: Case
+    status: str
+    detail: str = ""
+    mismatch: Mismatch | None = None
+    outputs: dict[str, OutputVerdict] = field(default_factory=dict)
+
+
+#: Statuses that count against a run.
+_BAD = ("fail", "error")
+
+
+@dataclass
 class Report:
-    """Results of a run, grouped by unit for the table."""
+    """Results of a run, grouped by unit and by output for the table."""
 
     adapter: str
     results: list[Result] = field(default_factory=list)
@@ -103,14 +140,22 @@ class Report:
 
     @property
     def ok(self) -> bool:
-        """True when nothing failed or errored (skips are allowed)."""
-        return all(r.status in ("pass", "skip") for r in self.results)
+        """True when nothing that applies failed or errored (n/a and skips are allowed)."""
+        return not any(r.status in _BAD for r in self.results)
 
     def counts(self) -> dict[str, int]:
-        """Number of results per status."""
-        out = {"pass": 0, "fail": 0, "skip": 0, "error": 0}
+        """Number of cases per status."""
+        out = {"pass": 0, "fail": 0, "error": 0, "n/a": 0, "skip": 0}
         for r in self.results:
             out[r.status] += 1
+        return out
+
+    def output_counts(self) -> dict[str, int]:
+        """Number of (case, output) verdicts per status, over every case that ran."""
+        out = dict.fromkeys(OUTPUT_STATUSES, 0)
+        for r in self.results:
+            for v in r.outputs.values():
+                out[v.status] += 1
         return out
 
     def by_unit(self) -> dict[str, list[Result]]:
@@ -121,66 +166,139 @@ class Report:
         return units
 
     def unit_status(self) -> dict[str, str]:
-        """``pass``, ``FAIL`` or ``skip`` per unit (a unit with any failure fails)."""
+        """``pass``, ``FAIL``, ``n/a`` or ``skip`` per unit.
+
+        A unit fails when any case fails or errors, passes when at least one applicable
+        output passed and none failed, is ``n/a`` when nothing in it applies to the
+        adapter, and ``skip`` when none of its cases ran at all.
+        """
         out = {}
         for unit, rs in self.by_unit().items():
-            if any(r.status in ("fail", "error") for r in rs):
+            if any(r.status in _BAD for r in rs):
                 out[unit] = "FAIL"
-            elif all(r.status == "skip" for r in rs):
-                out[unit] = "skip"
-            else:
+            elif any(r.status == "pass" for r in rs):
                 out[unit] = "pass"
+            elif any(r.status == "n/a" for r in rs):
+                out[unit] = "n/a"
+            else:
+                out[unit] = "skip"
         return out
 
-    def format_table(self) -> str:
-        """The per-unit table, then the first failure of each failing unit."""
-        rows = [("unit", "status", "pass", "fail", "skip", "first difference")]
-        status = self.unit_status()
+    def output_status(self) -> dict[str, dict[str, dict]]:
+        """Per unit, per output: ``status`` (``pass``/``FAIL``/``n/a``), the counts of
+        its verdicts and ``first`` (the first failing :class:`Result` and its verdict)."""
+        table: dict[str, dict[str, dict]] = {}
         for unit, rs in self.by_unit().items():
-            c = {s: sum(1 for r in rs if r.status == s) for s in ("pass", "fail", "skip", "error")}
-            first = next((r for r in rs if r.status in ("fail", "error")), None)
+            outs: dict[str, dict] = {}
+            for r in rs:
+                for name, v in r.outputs.items():
+                    row = outs.setdefault(
+                        name, {"pass": 0, "fail": 0, "n/a": 0, "first": None, "why": ""}
+                    )
+                    row[v.status] += 1
+                    if v.status == "fail" and row["first"] is None:
+                        row["first"] = (r, v)
+                    if v.status == "n/a" and not row["why"]:
+                        row["why"] = v.detail
+            for row in outs.values():
+                row["status"] = "FAIL" if row["fail"] else ("pass" if row["pass"] else "n/a")
+            table[unit] = dict(sorted(outs.items(), key=lambda kv: _output_rank(kv[0])))
+        return table
+
+    def format_table(self, verbose: bool = False) -> str:
+        """The per-unit table with a row per output under each unit that is not all
+        pass (every unit with ``verbose``), then the one-line count.
+
+        A failing output shows its first difference (tcId, flags, path, expected,
+        actual, tolerance); an n/a output or unit shows why.
+        """
+        head = ("unit / output", "status", "pass", "fail", "n/a", "skip", "first difference")
+        rows = [head]
+        status = self.unit_status()
+        per_output = self.output_status()
+        for unit, rs in self.by_unit().items():
+            c = {s: sum(1 for r in rs if r.status == s) for s in self.counts()}
+            first = next((r for r in rs if r.status in _BAD), None)
             note = ""
             if first is not None:
-                note = f"tcId {first.case.tc_id} [{','.join(first.case.flags)}]: "
-                note += first.mismatch.describe() if first.mismatch else first.detail
-            elif status[unit] == "skip":
-                note = rs[0].detail
+                note = _case_tag(first) + (
+                    first.mismatch.describe() if first.mismatch else first.detail
+                )
+            elif status[unit] in ("skip", "n/a"):
+                note = next((r.detail for r in rs if r.status == status[unit]), "")
             rows.append(
                 (
                     unit,
                     status[unit],
                     str(c["pass"]),
                     str(c["fail"] + c["error"]),
+                    str(c["n/a"]),
                     str(c["skip"]),
                     note,
                 )
             )
-        widths = [max(len(r[i]) for r in rows) for i in range(5)]
+            outs = per_output.get(unit, {})
+            if verbose or any(o["status"] != "pass" for o in outs.values()):
+                for name, o in outs.items():
+                    note = ""
+                    if o["first"] is not None:
+                        r, v = o["first"]
+                        note = _case_tag(r) + v.detail
+                    elif o["status"] == "n/a":
+                        note = o["why"]
+                    rows.append(
+                        (
+                            f"  .{name}",
+                            o["status"],
+                            str(o["pass"]),
+                            str(o["fail"]),
+                            str(o["n/a"]),
+                            "",
+                            note,
+                        )
+                    )
+        n = len(head) - 1
+        widths = [max(len(r[i]) for r in rows) for i in range(n)]
         lines = []
         for r in rows:
-            cells = [r[i].ljust(widths[i]) for i in range(5)]
-            lines.append("  ".join(cells) + "  " + r[5])
-        lines.insert(1, "-" * (sum(widths) + 2 * 5 + 16))
-        c = self.counts()
+            cells = [r[i].ljust(widths[i]) for i in range(n)]
+            lines.append(("  ".join(cells) + "  " + r[n]).rstrip())
+        lines.insert(1, "-" * (sum(widths) + 2 * n + 16))
         lines.append("")
-        lines.append(
-            f"{self.adapter}: {c['pass']} passed, {c['fail'] + c['error']} failed, "
-            f"{c['skip']} skipped in {self.seconds:.1f} s"
-        )
+        lines.append(self.summary_line())
         lines.extend(f"note: {note}" for note in self.notes)
         return "\n".join(lines)
 
+    def summary_line(self) -> str:
+        """``NAME: 35 passed, 0 failed, 4 n/a, 71 skipped (outputs: ...) in 0.1 s``."""
+        c = self.counts()
+        o = self.output_counts()
+        return (
+            f"{self.adapter}: {c['pass']} passed, {c['fail'] + c['error']} failed, "
+            f"{c['n/a']} n/a, {c['skip']} skipped (outputs: {o['pass']} passed, "
+            f"{o['fail']} failed, {o['n/a']} n/a) in {self.seconds:.1f} s"
+        )
+
     def failures(self) -> list[Result]:
         """The failed and errored results."""
-        return [r for r in self.results if r.status in ("fail", "error")]
+        return [r for r in self.results if r.status in _BAD]
 
     def to_json(self) -> dict:
-        """A JSON-ready summary (per case status and first difference)."""
+        """A JSON-ready summary: counts, unit and output statuses, and every case with
+        its status, first difference and per-output verdicts."""
         return {
             "adapter": self.adapter,
             "ok": self.ok,
             "counts": self.counts(),
+            "output_counts": self.output_counts(),
             "units": self.unit_status(),
+            "outputs": {
+                unit: {
+                    name: {k: o[k] for k in ("status", "pass", "fail", "n/a")}
+                    for name, o in outs.items()
+                }
+                for unit, outs in self.output_status().items()
+            },
             "notes": list(self.notes),
             "cases": [
                 {
@@ -190,10 +308,18 @@ class Report:
                     "flags": list(r.case.flags),
                     "status": r.status,
                     "detail": r.mismatch.describe() if r.mismatch else r.detail,
+                    "outputs": {
+                        name: {"status": v.status, "detail": v.detail}
+                        for name, v in r.outputs.items()
+                    },
                 }
                 for r in self.results
             ],
         }
+
+
+def _case_tag(r: Result) -> str:
+    return f"tcId {r.case.tc_id} [{','.join(r.case.flags)}]: "
 
 
 # --------------------------------------------------------------------------- loading
@@ -310,9 +436,22 @@ def compare(
                 rtol,
                 "shape differs",
             )
+        if expected.size == 0:
+            return None  # an empty list decodes as float64; nothing to compare
         if expected.dtype.kind in "iub":
-            if arr.dtype.kind not in "iubf":
-                return Mismatch(here, f"{expected.dtype} values", str(arr.dtype), atol, rtol)
+            if expected.dtype.kind == "b" and arr.dtype.kind != "b":
+                return Mismatch(
+                    here, "bool values", f"{arr.dtype} values", 0.0, 0.0, "not booleans"
+                )
+            if expected.dtype.kind in "iu" and arr.dtype.kind not in "iu":
+                return Mismatch(
+                    here,
+                    f"{expected.dtype} values",
+                    f"{arr.dtype} values",
+                    0.0,
+                    0.0,
+                    _NOT_INTEGER if arr.dtype.kind == "f" else "not integers",
+                )
             e_flat = expected.reshape(-1)
             a_flat = arr.reshape(-1)
             bad = np.nonzero(e_flat != a_flat)[0]
@@ -364,13 +503,22 @@ def compare(
         return None
     if isinstance(expected, int):
         a = _as_int(actual)
-        if a is None or a != expected:
+        if a is None:
+            reason = _NOT_INTEGER if _as_float(actual) is not None else "not an integer"
+            return Mismatch(here, expected, actual, 0.0, 0.0, reason)
+        if a != expected:
             return Mismatch(here, expected, actual, 0.0, 0.0)
         return None
     if expected != actual:
         return Mismatch(here, expected, actual, 0.0, 0.0)
     return None
 
+
+#: Why a float is refused where an integer is expected.
+_NOT_INTEGER = (
+    "a float where an integer is expected: integer outputs must be sent as integers "
+    "(JSON 2, not 2.0; an int64 array, not float64)"
+)
 
 #: Outputs compared first, so that the first reported difference is the earliest cause
 #: (a wrong class before the wrong swap it causes, a wrong swap before wrong contents).
@@ -433,9 +581,132 @@ def _as_int(x: Any) -> int | None:
         return None
     if isinstance(x, int | np.integer):
         return int(x)
-    if isinstance(x, float | np.floating) and float(x).is_integer():
-        return int(x)
+    return None  # a float, even 2.0, is not an integer output (decision X5)
+
+
+# --------------------------------------------------------------------------- per output
+
+#: Outputs that an adapter may give as leaf masses ``m = p^α`` instead: the kit then
+#: compares the masses with the expected ``p`` raised to the case's ``alpha``.
+MASS_ALIASES = {"priorities": "leaf_masses", "max_priority": "max_leaf_mass"}
+
+#: The smallest rtol a leaf-mass comparison uses: 4 ulp of 1, for ``pow`` in two math
+#: libraries (each within an ulp or two) applied to the same exact ``p``.
+MASS_RTOL = 4 * 2.0**-52
+
+
+def _is_steps(value: Any) -> bool:
+    return isinstance(value, list) and bool(value) and all(isinstance(v, dict) for v in value)
+
+
+def compare_outputs(
+    expected: dict,
+    actual: Any,
+    atol: float,
+    rtol: float,
+    absent: dict[str, str] | None = None,
+    alpha: float | None = None,
+) -> dict[str, OutputVerdict]:
+    """Compare every output on its own: ``{name: OutputVerdict}`` in causal order.
+
+    ``absent`` maps outputs that do not apply to the reason (declared absent or implied
+    by a capability); they are ``n/a``. An output that is a list of step objects is
+    split into one output per key (``steps.swaps``: that key in every step; ``steps``
+    in ``absent`` covers them all). Where ``priorities`` or ``max_priority`` is missing
+    but ``leaf_masses`` or ``max_leaf_mass`` is given and the case has ``alpha``, the
+    masses are compared with ``p ** alpha`` of the expected values, with rtol at least
+    :data:`MASS_RTOL`.
+    """
+    absent = absent or {}
+    verdicts: dict[str, OutputVerdict] = {}
+    if not isinstance(actual, dict):
+        m = Mismatch("$", "an object", type(actual).__name__, atol, rtol, "not an object")
+        return {k: OutputVerdict("fail", m.describe(), m) for k in expected}
+    for key in sorted(expected, key=_key_rank):
+        value = expected[key]
+        if _is_steps(value):
+            subs = sorted({k for step in value for k in step}, key=_key_rank)
+            for sub in subs:
+                name = f"{key}.{sub}"
+                why = absent.get(name) or absent.get(key)
+                if why:
+                    verdicts[name] = OutputVerdict("n/a", why)
+                    continue
+                verdicts[name] = _verdict(_compare_steps(key, sub, value, actual, atol, rtol))
+            continue
+        if key in absent:
+            verdicts[key] = OutputVerdict("n/a", absent[key])
+            continue
+        alias = MASS_ALIASES.get(key)
+        if key not in actual and alias in actual and alpha is not None:
+            masses = _masses(value, alpha)
+            m = compare(masses, actual[alias], atol, max(rtol, MASS_RTOL), alias)
+            if m is not None:
+                m = Mismatch(
+                    m.path,
+                    m.expected,
+                    m.actual,
+                    m.atol,
+                    m.rtol,
+                    (m.reason + "; " if m.reason else "") + f"p^alpha, alpha={alpha!r}",
+                )
+            verdicts[key] = _verdict(m, f"as {alias} = p^alpha")
+            continue
+        sub_actual = {key: actual[key]} if key in actual else {}
+        verdicts[key] = _verdict(compare({key: value}, sub_actual, atol, rtol))
+    return verdicts
+
+
+def _masses(p: Any, alpha: float) -> Any:
+    if isinstance(p, np.ndarray):
+        return np.power(p.astype(np.float64), float(alpha))
+    return float(p) ** float(alpha)
+
+
+def _compare_steps(
+    key: str, sub: str, expected: list, actual: dict, atol: float, rtol: float
+) -> Mismatch | None:
+    got = actual.get(key)
+    if got is None:
+        return Mismatch(key, f"{len(expected)} steps", "<missing>", atol, rtol, "missing output")
+    if not isinstance(got, list | tuple):
+        return Mismatch(key, f"a list of {len(expected)}", _show(got), atol, rtol, "not a list")
+    if len(got) != len(expected):
+        return Mismatch(key, f"length {len(expected)}", f"length {len(got)}", atol, rtol)
+    for n, (e, a) in enumerate(zip(expected, got, strict=True)):
+        if sub not in e:
+            continue
+        path = f"{key}[{n}].{sub}"
+        if not isinstance(a, dict):
+            return Mismatch(f"{key}[{n}]", "an object", type(a).__name__, atol, rtol)
+        if sub not in a:
+            return Mismatch(path, _summary(e[sub]), "<missing>", atol, rtol, "missing output")
+        m = compare(e[sub], a[sub], atol, rtol, path)
+        if m is not None:
+            return m
     return None
+
+
+def _causal_rank(v: OutputVerdict) -> tuple[int, int]:
+    """Earliest step first, then the output order: the case's first difference."""
+    path = v.mismatch.path if v.mismatch else ""
+    step = 0
+    if "[" in path and path.split("[", 1)[0].isidentifier() and "]." in path:
+        head = path.split("[", 1)[1].split("]", 1)[0]
+        step = int(head) if head.isdigit() else 0
+    return (step, 0)
+
+
+def _output_rank(name: str) -> tuple[tuple[int, str], tuple[int, str]]:
+    """Causal order of output names, ``steps.swaps`` by its key within a step."""
+    top, _, sub = name.partition(".")
+    return (_key_rank(top), _key_rank(sub) if sub else (-1, ""))
+
+
+def _verdict(m: Mismatch | None, note: str = "") -> OutputVerdict:
+    if m is None:
+        return OutputVerdict("pass", note)
+    return OutputVerdict("fail", m.describe(), m)
 
 
 # --------------------------------------------------------------------------- running
@@ -449,20 +720,38 @@ def run_cases(
 ) -> Report:
     """Run every case through ``client`` and collect a :class:`Report`.
 
-    Slow cases and refcla-only cases are reported as skipped unless asked for. Once the
-    client raises :class:`~refcla.golden.adapter.DriverStopped` (an ``--exec`` command
-    that timed out, crashed or lost step), every later case that would have run is an
-    error "not run: <cause> at <file> tcId <n>", without calling the client again.
+    The client's capabilities are read once first. Slow cases and refcla-only cases
+    are reported as skipped unless asked for; a case that needs a capability the
+    adapter lacks is ``n/a`` without a call; the other cases are compared output by
+    output (:func:`compare_outputs`). Once the client raises
+    :class:`~refcla.golden.adapter.DriverStopped` (an ``--exec`` command that timed
+    out, crashed or lost step), every later case that would have run is an error
+    "not run: <cause> at <file> tcId <n>", without calling the client again.
     """
+    from refcla.golden.capabilities import FULL
+
     report = Report(adapter=client.name)
     start = time.perf_counter()
     stopped = ""  # why the driver is gone, once it is: later cases are not run
+    try:
+        caps = client.capabilities()
+    except DriverStopped as exc:
+        caps = FULL
+        report.notes.append(f"capabilities request: {exc}")
+        stopped = f"not run: {exc.cause} at the capabilities request"
+    note = getattr(client, "capabilities_note", "")
+    if note:
+        report.notes.append(note)
     for case in cases:
         if case.refcla_only and not include_refcla_only:
             report.results.append(Result(case, "skip", "refcla's own regression case"))
             continue
         if case.slow and not include_slow:
             report.results.append(Result(case, "skip", "slow case: run with --slow"))
+            continue
+        why = caps.case_reason(case.method, case.inputs)
+        if why:
+            report.results.append(Result(case, "n/a", why))
             continue
         if stopped:
             report.results.append(Result(case, "error", stopped))
@@ -482,11 +771,23 @@ def run_cases(
         except Exception as exc:  # noqa: BLE001 - a foreign adapter may raise anything
             report.results.append(Result(case, "error", f"{type(exc).__name__}: {exc}"))
             continue
-        mismatch = compare(case.expected, outputs, case.atol, case.rtol)
-        if mismatch is None:
-            report.results.append(Result(case, "pass"))
+        alpha = case.inputs.get("alpha")
+        verdicts = compare_outputs(
+            case.expected,
+            outputs,
+            case.atol,
+            case.rtol,
+            absent=caps.absent_outputs(case.method),
+            alpha=float(alpha) if isinstance(alpha, int | float) else None,
+        )
+        failed = [v for v in verdicts.values() if v.status == "fail"]
+        if failed:
+            first = min(failed, key=_causal_rank)
+            report.results.append(Result(case, "fail", first.detail, first.mismatch, verdicts))
+        elif any(v.status == "pass" for v in verdicts.values()):
+            report.results.append(Result(case, "pass", outputs=verdicts))
         else:
-            report.results.append(Result(case, "fail", mismatch.describe(), mismatch))
+            report.results.append(Result(case, "n/a", "no output applies", outputs=verdicts))
     report.seconds = time.perf_counter() - start
     return report
 
