@@ -142,7 +142,8 @@ def _check_out(out: Path, *, allow_existing: bool, overwrite: bool) -> list[Path
         return []
     if not os.access(out, os.W_OK | os.X_OK):
         raise UsageError(f"--out {out} is not writable")
-    entries = sorted(out.iterdir())
+    # The sweep runner's lock file (decision K4) is not content and is never removed.
+    entries = sorted(e for e in out.iterdir() if e.name != ".lock")
     if not entries or allow_existing:
         return []
     if not overwrite:
@@ -225,10 +226,15 @@ def _cmd_train(args: argparse.Namespace) -> int:
         trainer = Trainer(config)  # allocates; fails before anything is written
     for note in trainer.config.notes():
         print(f"refcla train: note: {note}", file=sys.stderr)
-    for path in clear:
-        path.unlink()
+    from refcla.sweep import RunLockedError, run_lock
+
     try:
-        summary = trainer.run(out, progress=not args.no_progress)
+        with run_lock(out):  # one writer per run folder, sweeps included (decision K4)
+            for path in clear:
+                path.unlink()
+            summary = trainer.run(out, progress=not args.no_progress)
+    except RunLockedError as exc:
+        raise UsageError(f"--out {exc}") from None
     except DivergenceError as exc:
         print(f"refcla train: diverged: {exc}; last good checkpoint kept in {out}", file=sys.stderr)
         return 3

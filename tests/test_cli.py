@@ -63,7 +63,7 @@ def test_help_documents_the_exit_codes():
 
 
 def test_train_writes_the_run_folder(finished_run):
-    names = sorted(p.name for p in finished_run.iterdir())
+    names = sorted(p.name for p in finished_run.iterdir() if p.name != ".lock")
     assert names == sorted(
         [
             "checkpoint.npz",
@@ -190,6 +190,30 @@ def test_keyboard_interrupt_exits_130(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(Trainer, "run", interrupted)
     assert main(["train", "--steps", "300", "--out", str(tmp_path / "r"), *FAST]) == 130
     assert "interrupted" in capsys.readouterr().err
+
+
+def test_a_locked_run_folder_is_refused(tmp_path, capsys):
+    from refcla.sweep import run_lock
+
+    out = tmp_path / "r"
+    out.mkdir()
+    code = (
+        "import sys, time; from refcla.sweep import run_lock\n"
+        "with run_lock(sys.argv[1]):\n    print('locked', flush=True); time.sleep(60)\n"
+    )
+    holder = subprocess.Popen(
+        [sys.executable, "-c", code, str(out)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        assert main(["train", "--steps", "120", "--out", str(out), *FAST]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "locked by pid" in err and str(out) in err
+        assert sorted(p.name for p in out.iterdir()) == [".lock"]
+    finally:
+        holder.kill()
+        holder.wait()
+    assert run_lock  # the same lock the sweep runner takes
 
 
 def test_a_run_without_updates_prints_a_note(tmp_path, capsys):
