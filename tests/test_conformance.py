@@ -7,9 +7,15 @@ broken one with ``dev`` and a fixed seed, so both outcomes are fixed.
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
+from pathlib import Path
+
+from hypothesis import given
+
+from refcla.conformance.test_cla_properties import swap_inputs
 
 BROKEN = "refcla.golden.adapters.broken:BrokenAdapter"
 
@@ -40,9 +46,9 @@ def test_suite_fails_on_the_broken_adapter_where_its_bugs_are():
         "p = argparse.ArgumentParser(); s = p.add_subparsers(); add_conformance_parser(s);"
         "a = p.parse_args(sys.argv[1:]); sys.exit(a.func(a))"
     )
-    # 50 examples with a fixed seed find every planted bug; the outcome is fixed.
+    # 50 derandomized examples find every planted bug; the outcome is fixed.
     args = ["conformance", "--adapter", BROKEN, "--profile", "dev", "--", "-rf"]
-    out = _run(["-c", code, *args, "--hypothesis-seed", "0"])
+    out = _run(["-c", code, *args])
     assert out.returncode == 1, out.stdout[-3000:] + out.stderr[-2000:]
     failed = {
         line.split("::")[-1].split(" ")[0]
@@ -54,3 +60,121 @@ def test_suite_fails_on_the_broken_adapter_where_its_bugs_are():
     assert "test_sampling_distribution_matches_eq7" in failed
     assert "test_segmentation_partitions_the_buffer_as_alg2" not in failed
     assert "test_lifetimes_follow_the_experience" not in failed
+
+
+_CLI = (
+    "import argparse, sys; from refcla.golden.cli import add_conformance_parser;"
+    "p = argparse.ArgumentParser(); s = p.add_subparsers(); add_conformance_parser(s);"
+    "a = p.parse_args(sys.argv[1:]); sys.exit(a.func(a))"
+)
+
+
+def _cli(args: list[str], cwd: Path, env_extra: dict | None = None):
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("REFCLA_ADAPTER", "HYPO"))}
+    env.update(env_extra or {})
+    env["PYTHONPATH"] = os.pathsep.join([str(cwd), env.get("PYTHONPATH", "")])
+    return subprocess.run(
+        [sys.executable, "-c", _CLI, "conformance", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=cwd,
+        timeout=600,
+    )
+
+
+def test_a_failure_says_how_to_reproduce_it_and_nothing_is_left_in_the_cwd(tmp_path):
+    runs = [_cli(["--adapter", BROKEN, "-q", "--", "-k", "find_returns"], tmp_path) for _ in "ab"]
+    out = runs[0].stdout
+    assert runs[0].returncode == 1, out + runs[0].stderr
+    assert "0 passed, 1 failed, 0 skipped (profile dev, derandomized)" in out
+    line = next(ln for ln in out.splitlines() if ln.startswith("reproduce "))
+    assert "refcla conformance --adapter" in line and "-k test_find_returns" in line
+    assert "@reproduce_failure(" in out
+    # dev is derandomized: the same failing example on every run
+    blobs = [[ln for ln in r.stdout.splitlines() if "@reproduce_failure" in ln] for r in runs]
+    assert blobs[0] == blobs[1] and blobs[0]
+    assert not (tmp_path / ".hypothesis").exists(), sorted(p.name for p in tmp_path.iterdir())
+
+
+def test_a_random_profile_prints_its_seed(tmp_path):
+    out = _cli(
+        ["--adapter", BROKEN, "--profile", "thorough", "-q", "--", "-k", "find_returns"],
+        tmp_path,
+    )
+    assert out.returncode == 1
+    seed = out.stdout.split("seed ", 1)[1].split(")", 1)[0]
+    assert f"--hypothesis-seed {seed}" in out.stdout
+
+
+def test_the_count_is_printed_even_with_a_doubled_quiet(tmp_path):
+    out = _cli(["-q", "--", "-q", "-k", "beta"], tmp_path)
+    assert out.returncode == 0, out.stdout + out.stderr
+    last = out.stdout.strip().splitlines()[-1]
+    assert last.startswith("refcla conformance refcla: 1 passed, 0 failed"), out.stdout
+
+
+_FIFO_ONLY = '''
+from refcla.golden.adapters.refcla_adapter import RefclaAdapter
+
+
+class FifoOnly(RefclaAdapter):
+    capabilities = {
+        "methods": {
+            "replay_writes": {"inputs": {"replacement": ["fifo"]}},
+            "stratified_sample": {"inputs": {"weight_norm": ["global"]}},
+        }
+    }
+    seen = set()
+
+    def replay_writes(self, replacement, **kw):
+        if replacement != "fifo":
+            raise NotImplementedError("fifo only")
+        return super().replay_writes(replacement=replacement, **kw)
+
+    def stratified_sample(self, weight_norm, **kw):
+        if weight_norm != "global":
+            raise NotImplementedError("global only")
+        return super().stratified_sample(weight_norm=weight_norm, **kw)
+
+
+class MassesOnly(RefclaAdapter):
+    """Stores only p^alpha, has no min tree and samples i.i.d. (checked on its indices)."""
+
+    capabilities = {"min_tree": False, "sampler": "iid"}
+
+    def replay_writes(self, alpha, **kw):
+        out = super().replay_writes(alpha=alpha, **kw)
+        out["leaf_masses"] = out.pop("priorities") ** alpha
+        out["max_leaf_mass"] = out.pop("max_priority") ** alpha
+        return out
+
+    def stratified_sample(self, alpha, **kw):
+        out = super().stratified_sample(alpha=alpha, **kw)
+        out["leaf_masses"] = out.pop("priorities") ** alpha
+        return out
+'''
+
+
+def test_a_missing_capability_narrows_the_property_instead_of_skipping_it(tmp_path):
+    (tmp_path / "peer.py").write_text(_FIFO_ONLY)
+    for name in ("FifoOnly", "MassesOnly"):
+        out = _cli(
+            ["--adapter", f"peer:{name}", "-v", "--", "-k", "new_items or stratified"], tmp_path
+        )
+        assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-2000:]
+        assert "test_new_items_get_the_historical_max_priority PASSED" in out.stdout
+        assert "test_stratified_sampling_draws_one_leaf_per_stratum_with_eq8_weights PASSED" in (
+            out.stdout
+        )
+        assert "2 passed, 0 failed, 0 skipped" in out.stdout
+
+
+@given(swap_inputs())
+def test_conformance_draws_only_states_alg2_can_produce(inp):
+    lengths, lb = inp["lengths"], inp["lower_bounds"]
+    assert lengths[0] >= 1  # rank 0 is always in segment 0
+    for s in range(len(lengths) - 1):
+        if lengths[s] == 0:
+            assert lb[s] == lb[s + 1]
+    assert lengths[-1] > 0 or lb[-1] == math.inf

@@ -5,6 +5,9 @@ Conventions checked (``docs/decisions.md``): κ is the next write address; the f
 region is ``κ..κ+F-1 (mod N)`` with ``F = floor(N f + 0.5)``; ranks run over 0..n-1 with
 ties oldest first; ``List_s`` is oldest first from κ; a sample whose experience an
 earlier swap of its mini-batch moved acts where the experience now is.
+
+The swap property draws only segmentations Alg. 2 can produce: segment 0 is never
+empty, an empty segment takes the next one's LB and an empty top segment +inf.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import numpy as np
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from refcla.conformance._support import call, floats, ints
+from refcla.conformance._support import absent, call, floats, ints
 
 
 def _eq9_segment(i: int, n: int, S: int, C: float) -> tuple[int, float]:  # noqa: N803
@@ -93,6 +96,11 @@ def swap_inputs(draw: st.DrawFn) -> dict:
     N = draw(st.integers(1, 40))  # noqa: N806
     S = draw(st.integers(1, 6))  # noqa: N806
     seg_of = draw(st.lists(st.integers(0, S - 1), min_size=N, max_size=N))
+    # Only states Alg. 2 can produce (decision X7): rank 0 has F(0) = 0, so the smallest
+    # fresh value is always in segment 0 and segment 0 is never empty. A value below
+    # LB_0 then classifies to a segment that has members (C7).
+    if 0 not in seg_of:
+        seg_of[draw(st.integers(0, N - 1))] = 0
     kappa0 = draw(st.integers(0, N - 1))
     order = [(kappa0 + j) % N for j in range(N)]  # oldest first from κ, as Alg. 2 leaves it
     lists = [a for s in range(S) for a in order if seg_of[a] == s]
@@ -142,6 +150,7 @@ def test_swaps_respect_the_frozen_region_and_conserve_the_buffer(adapter, inp):
     now) with a member of its class's list; contents move exactly by the swaps; pointers
     advance by skips + 1 per sample."""
     out = call(adapter, "classification_swap", **inp)
+    gone = absent(adapter, "classification_swap")
     N = inp["capacity"]  # noqa: N806
     F = int(math.floor(N * inp["frozen_fraction"] + 0.5))  # noqa: N806
     assert int(out["frozen_length"]) == F
@@ -153,7 +162,8 @@ def test_swaps_respect_the_frozen_region_and_conserve_the_buffer(adapter, inp):
     for step, res in zip(inp["steps"], out["steps"], strict=True):
         for a, label in step["writes"]:
             contents[a] = label
-        np.testing.assert_array_equal(ints(res["contents_before"]), contents)
+        if "steps.contents_before" not in gone:
+            np.testing.assert_array_equal(ints(res["contents_before"]), contents)
         kappa = step["kappa"]
         frozen = {(kappa + j) % N for j in range(F)}
         classes, skips = ints(res["classes"]), ints(res["skips"])
@@ -187,9 +197,11 @@ def test_swaps_respect_the_frozen_region_and_conserve_the_buffer(adapter, inp):
         assert n_swap == swaps.shape[0]
         if F >= N:
             assert n_swap == 0
-        np.testing.assert_array_equal(ints(res["contents_after"]), contents)
-        np.testing.assert_array_equal(np.sort(contents), np.sort(ints(res["contents_before"])))
-        np.testing.assert_array_equal(ints(res["s_ptr"]), ptr)
+        if "steps.contents_after" not in gone:
+            np.testing.assert_array_equal(ints(res["contents_after"]), contents)
+            assert sorted(contents.tolist()) == sorted(ints(res["contents_after"]).tolist())
+        if "steps.s_ptr" not in gone:
+            np.testing.assert_array_equal(ints(res["s_ptr"]), ptr)
 
 
 @st.composite

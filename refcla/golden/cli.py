@@ -17,6 +17,7 @@ cannot be written, an unknown unit). Every failure is one line on stderr,
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 __all__ = ["add_golden_parser", "add_conformance_parser"]
@@ -166,9 +167,67 @@ def add_golden_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
     return p
 
 
+class _Tally:
+    """A pytest plugin object: counts outcomes and keeps what reproduces each failure."""
+
+    def __init__(self) -> None:
+        self.counts = {"passed": 0, "failed": 0, "skipped": 0}
+        self.failures: list[tuple[str, str]] = []  # (test name, @reproduce_failure line)
+
+    def pytest_runtest_logreport(self, report: object) -> None:
+        """Count the call phase, and failures or skips of setup too."""
+        when, outcome = report.when, report.outcome  # type: ignore[attr-defined]
+        if when == "call" or (when == "setup" and outcome != "passed"):
+            self.counts[outcome] = self.counts.get(outcome, 0) + 1
+            if outcome == "failed":
+                text = getattr(report, "longreprtext", "")
+                found = re.search(r"@reproduce_failure\([^)]*\)", text)
+                blob = found.group(0) if found else ""
+                name = report.nodeid.split("::")[-1]  # type: ignore[attr-defined]
+                self.failures.append((name, blob))
+
+    def pytest_collectreport(self, report: object) -> None:
+        """A module that fails to import counts as a failure."""
+        if report.outcome == "failed":  # type: ignore[attr-defined]
+            self.counts["failed"] += 1
+            self.failures.append((report.nodeid or "collection", ""))  # type: ignore[attr-defined]
+
+
+def _rerun_command(args: argparse.Namespace, profile: str, seed: int | None, name: str) -> str:
+    import shlex
+
+    cmd = ["refcla", "conformance"]
+    if args.adapter:
+        cmd += ["--adapter", args.adapter]
+    if args.exec_cmd:
+        cmd += ["--exec", args.exec_cmd]
+    cmd += ["--profile", profile, "--", "-k", name]
+    if seed is not None:
+        cmd += ["--hypothesis-seed", str(seed)]
+    return shlex.join(cmd)
+
+
 def _cmd_conformance(args: argparse.Namespace) -> int:
+    import os
+    import random
+    import tempfile
+    import time
+
     import pytest
 
+    profile = args.profile or os.environ.get("HYPOTHESIS_PROFILE") or "dev"
+    extra = list(args.pytest_args or [])
+    if extra[:1] == ["--"]:
+        extra = extra[1:]
+    seed = None
+    if profile not in ("dev", "ci"):  # refcla.conformance.plugin.DERANDOMIZED
+        given = [a for a in extra if a.startswith("--hypothesis-seed")]
+        if given:
+            text = given[0].partition("=")[2] or extra[extra.index(given[0]) + 1]
+            seed = int(text) if text.isdigit() else None
+        else:
+            seed = random.SystemRandom().randrange(2**32)
+            extra += ["--hypothesis-seed", str(seed)]
     argv = [
         "--pyargs",
         "refcla.conformance",
@@ -176,19 +235,39 @@ def _cmd_conformance(args: argparse.Namespace) -> int:
         "refcla.conformance.plugin",
         "-p",
         "no:cacheprovider",
-        "-q",
+        "--conformance-profile",
+        profile,
     ]
+    argv += ["-v"] if args.verbose else (["-qq", "--tb=line"] if args.quiet else ["-q"])
     if args.adapter:
         argv += ["--adapter", args.adapter]
     if args.exec_cmd:
         argv += ["--adapter-exec", args.exec_cmd]
-    if args.profile:
-        argv += ["--conformance-profile", args.profile]
-    extra = list(args.pytest_args or [])
-    if extra[:1] == ["--"]:
-        extra = extra[1:]
+    if args.database:
+        argv += ["--conformance-database", args.database]
     argv += extra
-    return int(pytest.main(argv))
+    tally = _Tally()
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="refcla-hypothesis-") as home:
+        # Hypothesis keeps caches under its home folder (./.hypothesis by default).
+        argv[argv.index("--pyargs") : argv.index("--pyargs")] = [
+            "--conformance-home",
+            args.database or home,
+        ]
+        code = int(pytest.main(argv, plugins=[tally]))
+    c = tally.counts
+    who = args.adapter or args.exec_cmd or "refcla"
+    mode = "derandomized" if seed is None else f"seed {seed}"
+    print(
+        f"refcla conformance {who}: {c['passed']} passed, {c['failed']} failed, "
+        f"{c['skipped']} skipped (profile {profile}, {mode}) in "
+        f"{time.perf_counter() - start:.1f} s"
+    )
+    for name, blob in tally.failures:
+        print(f"reproduce {name}: {_rerun_command(args, profile, seed, name)}")
+        if blob:
+            print(f"  or decorate the test with {blob}")
+    return code
 
 
 def add_conformance_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -216,6 +295,21 @@ def add_conformance_parser(subparsers: argparse._SubParsersAction) -> argparse.A
         choices=("dev", "ci", "thorough"),
         help="Hypothesis profile (default: $HYPOTHESIS_PROFILE or dev)",
     )
+    p.add_argument(
+        "--database",
+        default=None,
+        metavar="DIR",
+        help="keep Hypothesis's example database and caches in DIR (default: a temporary "
+        "folder, removed afterwards; nothing is written to the working directory)",
+    )
+    loud = p.add_mutually_exclusive_group()
+    loud.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        help="only the one-line count and how to reproduce each failure",
+    )
+    loud.add_argument("-v", "--verbose", action="store_true", help="one line per property")
     p.add_argument(
         "pytest_args", nargs=argparse.REMAINDER, help="further pytest arguments (after --)"
     )
