@@ -37,7 +37,9 @@ _EPILOG = "exit codes:\n" + "\n".join(f"  {code:<4} {text}" for code, text in EX
 
 #: The train flags that define a run's identity: with --resume they must match the
 #: checkpoint (only --steps may change; decision C3).
-_IDENTITY_FLAGS = ("task", "scheme", "capacity", "seed", "phi", "dtype")
+#: Commands whose BLAS work runs on one thread (decision T11); a training run sets its own.
+_ONE_BLAS_THREAD = ("golden", "conformance")
+_IDENTITY_FLAGS = ("task", "scheme", "capacity", "seed", "phi", "dtype", "threads")
 
 
 class UsageError(ValueError):
@@ -276,6 +278,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="root seed (default 0)")
     p.add_argument("--phi", type=float, default=None, help="CLA segmentation fraction φ")
     p.add_argument("--dtype", choices=("float64", "float32"), default=None)
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="BLAS threads (default 1: the same bits on every machine; see config.json notes)",
+    )
     p.add_argument("--out", default=None, help="output folder (default runs/...)")
     p.add_argument("--config", default=None, help="JSON file of TrainConfig fields")
     p.add_argument(
@@ -352,6 +360,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     prog = f"refcla {args.command}"
     try:
+        if args.command in _ONE_BLAS_THREAD:  # train and sweep runs: TrainConfig.threads
+            from refcla.threads import blas_threads
+
+            with blas_threads(1):
+                return int(args.func(args) or 0)
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)

@@ -4,7 +4,7 @@ NumPy's OpenBLAS starts as many threads as the machine has cores. For the small 
 products of DDPG (a 64 × 400 by 400 × 300 product takes about 0.1 ms) threads pay off
 only on an idle machine, and with one other busy process they cost ten times the
 single-thread time; they also change the order of the sums, so that a run's bits would
-depend on the machine's core count (decision T1). refcla therefore runs its training,
+depend on the machine's core count (decision T11). refcla therefore runs its training,
 sweeps and golden commands with **one** BLAS thread unless told otherwise
 (``TrainConfig.threads``, ``refcla train --threads N``).
 

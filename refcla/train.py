@@ -56,6 +56,7 @@ from pathlib import Path
 import numpy as np
 
 from refcla import __version__
+from refcla.threads import blas_threads
 
 __all__ = [
     "CheckpointError",
@@ -140,6 +141,9 @@ class TrainConfig:
     """Write a checkpoint every this many steps (at episode ends); 0 disables."""
     dtype: str = "float64"
     """Network and storage precision: ``float64`` or ``float32``."""
+    threads: int | None = 1
+    """BLAS threads for the run (``refcla.threads``): 1 keeps the bits independent of the
+    machine; another count, or ``None`` (the machine's default), makes them depend on it."""
     terminal_reward: bool = True
     """Pay the reward on the terminating step (Gym v2/v4 semantics)."""
 
@@ -219,15 +223,24 @@ class TrainConfig:
 
         A run whose ``steps`` end before the first update (``warmup`` or ``batch_size``
         too large) is allowed, e.g. as a random-policy baseline, and noted here
-        (decision C6).
+        (decision C6); so is a thread count whose bits depend on the machine (T11).
+        ``config.json`` carries these notes under ``"notes"``, which :meth:`from_dict`
+        ignores: they are derived from the fields.
         """
+        notes = []
         first = max(self.warmup + 1, self.batch_size)
         if self.steps < first:
-            return [
+            notes.append(
                 f"no network update will happen: the first comes at step {first} "
                 f"(warmup {self.warmup}, batch_size {self.batch_size}), after steps = {self.steps}"
-            ]
-        return []
+            )
+        if self.threads != 1:
+            count = "the machine's core count" if self.threads is None else "the thread count"
+            notes.append(
+                f"threads = {self.threads}: BLAS sums in another order than with one thread, "
+                f"so this run's bits depend on {count} (decision T11)"
+            )
+        return notes
 
     def resolved_capacity(self) -> int:
         """The buffer size N this run uses."""
@@ -251,12 +264,12 @@ class TrainConfig:
         if not isinstance(d, dict):
             raise TypeError(f"a TrainConfig must be a JSON object of fields, got {_show(d)}")
         names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - names
+        unknown = set(d) - names - {"notes"}
         if unknown:
             raise ValueError(
                 f"unknown TrainConfig fields: {sorted(unknown)}; known fields: {sorted(names)}"
             )
-        d = dict(d)
+        d = {k: v for k, v in d.items() if k != "notes"}
         if isinstance(d.get("hidden"), list):
             d["hidden"] = tuple(d["hidden"])
         return cls(**d)
@@ -314,6 +327,7 @@ _INT_FIELDS = {
     "eval_every": (1, False),
     "eval_episodes": (1, False),
     "checkpoint_every": (0, False),
+    "threads": (1, True),
 }
 
 _INF = float("inf")
@@ -830,15 +844,23 @@ class Trainer:
 
         Episodes run until ``steps`` environment steps have been taken (the paper's episode
         count M is not a parameter); evaluations and checkpoints happen between episodes.
-        Results go to ``out`` (see the module docstring) when it is given.
+        Results go to ``out`` (see the module docstring) when it is given. The whole run
+        holds BLAS at ``config.threads`` threads (:func:`refcla.threads.blas_threads`).
         """
+        with blas_threads(self.config.threads):
+            return self._run(out, progress)
+
+    def _run(self, out: str | os.PathLike | None, progress: bool) -> dict:
         c = self.config
         out_dir = Path(out) if out is not None else None
         if out_dir is not None:
             out_dir.mkdir(parents=True, exist_ok=True)
             # This run now owns the folder: a divergence note of an earlier attempt is stale.
             (out_dir / "diverged.txt").unlink(missing_ok=True)
-            (out_dir / "config.json").write_text(json.dumps(c.to_dict(), indent=2) + "\n")
+            record = c.to_dict()
+            if c.notes():
+                record["notes"] = c.notes()
+            (out_dir / "config.json").write_text(json.dumps(record, indent=2) + "\n")
         logs = _CsvLogs(out_dir, self.log) if out_dir is not None else None
         bar = None
         if progress:
