@@ -519,3 +519,22 @@ def test_method_catalogue_matches_the_shipped_cases():
         assert set(case.expected) <= set(outputs), (case.file, case.tc_id)
     for method in METHODS:
         assert callable(getattr(RefclaAdapter, method)), method
+
+
+def test_the_method_reference_names_every_input_and_output_of_every_method():
+    """docs/cross-check.md defines the protocol itself, not by pointing at docstrings."""
+    from refcla.golden.adapter import METHODS, NESTED_OUTPUTS
+
+    text = DOC.read_text(encoding="utf-8")
+    ref = text.split("## Method reference", 1)[1]
+    sections = {s.split("`", 2)[1]: s for s in ref.split("\n### ")[1:]}
+    assert set(sections) == set(METHODS)
+    for method, (_unit, inputs, outputs) in METHODS.items():
+        body = sections[method]
+        for name in (*inputs, *outputs):
+            assert f"`{name}" in body or f".{name}`" in body, (method, name)
+        for key, subs in NESTED_OUTPUTS.get(method, {}).items():
+            for sub in subs:
+                assert f"`{key}[t].{sub}`" in body, (method, sub)
+    assert "refcla_adapter.py" not in ref and "docstring" not in ref
+    assert "until the lead wires" not in (DOC.parent / "golden-format.md").read_text()
