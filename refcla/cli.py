@@ -54,7 +54,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_memory(args: argparse.Namespace) -> int:
-    from refcla import memory
+    from refcla.replay import memory
 
     report = memory.memory_report(
         task=args.task, scheme=args.scheme, capacity=args.capacity, n_segments=args.segments
@@ -127,7 +127,7 @@ def _check_out(out: Path, *, allow_existing: bool, overwrite: bool) -> list[Path
     ``allow_existing`` (resuming into the checkpoint's own folder) or ``overwrite``
     (then it may hold only refcla's own run files, which are returned; decision C4).
     """
-    from refcla.train import RUN_FILES
+    from refcla.run.train import RUN_FILES
 
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} is a file, not a folder")
@@ -164,7 +164,13 @@ def _check_out(out: Path, *, allow_existing: bool, overwrite: bool) -> list[Path
 
 def _resume(args: argparse.Namespace):
     """The trainer and output folder of ``refcla train --resume``."""
-    from refcla.train import _FLOAT_FIELDS, CheckpointError, TrainConfig, Trainer, load_checkpoint
+    from refcla.run.train import (
+        _FLOAT_FIELDS,
+        CheckpointError,
+        TrainConfig,
+        Trainer,
+        load_checkpoint,
+    )
 
     if args.overwrite:
         raise UsageError("--overwrite cannot be combined with --resume")
@@ -214,7 +220,7 @@ def _resume(args: argparse.Namespace):
 def _cmd_train(args: argparse.Namespace) -> int:
     import json
 
-    from refcla.train import CHECKPOINT_NAME, DivergenceError, TrainConfig, Trainer
+    from refcla.run.train import CHECKPOINT_NAME, DivergenceError, TrainConfig, Trainer
 
     if args.resume:
         trainer, out = _resume(args)
@@ -228,7 +234,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         trainer = Trainer(config)  # allocates; fails before anything is written
     for note in trainer.config.notes():
         print(f"refcla train: note: {note}", file=sys.stderr)
-    from refcla.sweep import RunLockedError, run_lock
+    from refcla.run.sweep import RunLockedError, run_lock
 
     try:
         with run_lock(out):  # one writer per run folder, sweeps included (decision K4)
@@ -312,7 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_memory)
 
     from refcla.golden.cli import add_conformance_parser, add_golden_parser
-    from refcla.sweep import add_sweep_parser
+    from refcla.run.sweep import add_sweep_parser
 
     add_sweep_parser(sub)
     add_golden_parser(sub)

@@ -1,5 +1,5 @@
 """Plain-Python reference of Eq. (9), Alg. 2 and Alg. 3, written independently of the
-kernels in ``refcla.cla`` (lists and loops, no NumPy tricks), for the tests to compare
+kernels in ``refcla.replay.cla`` (lists and loops, no NumPy tricks), for the tests to compare
 against. It follows the paper one sample at a time (Alg. 1 l. 13-18).
 """
 

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from refcla.cli import main
-from refcla.train import CHECKPOINT_NAME, TrainConfig, Trainer, load_checkpoint, save_checkpoint
+from refcla.run.train import CHECKPOINT_NAME, TrainConfig, Trainer, load_checkpoint, save_checkpoint
 
 FAST = ["--no-progress", "--set", "hidden=[8,8]", "--set", "warmup=20", "--set", "batch_size=8"]
 
@@ -290,13 +290,13 @@ def test_os_errors_while_creating_the_run_folder(case, tmp_path, capsys, monkeyp
 
 
 def test_memory_error_at_allocation_is_one_line(tmp_path, capsys, monkeypatch):
-    import refcla.schemes
-    import refcla.train
+    import refcla.replay.schemes
+    import refcla.run.train
 
     def make_replay(*a, **kw):
         raise MemoryError("Unable to allocate 7.28 TiB for an array with shape (10**12, 4)")
 
-    monkeypatch.setattr(refcla.schemes, "make_replay", make_replay)
+    monkeypatch.setattr(refcla.replay.schemes, "make_replay", make_replay)
     argv = ["train", "--steps", "30", "--capacity", "40", "--out", str(tmp_path / "r"), *FAST]
     before = snapshot(tmp_path)
     assert main(argv) == 2

@@ -15,10 +15,11 @@ from pathlib import Path
 
 import pytest
 
-from refcla import memory, sweep
 from refcla.cli import main
+from refcla.replay import memory
+from refcla.run import sweep
 
-SYNTHETIC = "refcla.sweep:synthetic_run"
+SYNTHETIC = "refcla.run.sweep:synthetic_run"
 IDP = "inverted_double_pendulum"
 
 
@@ -165,7 +166,7 @@ def test_malformed_spec_through_the_api_is_a_valueerror_naming_the_file(work):
         (["--set", "seed=3"], ["seed"]),
         (["--set", "oops"], ["--set", "oops"]),
         (["--run", "no_such_module_xyz:f"], ["no_such_module_xyz:f"]),
-        (["--run", "refcla.sweep:no_such_function"], ["refcla.sweep:no_such_function"]),
+        (["--run", "refcla.run.sweep:no_such_function"], ["refcla.run.sweep:no_such_function"]),
     ],
     ids=["jobs-negative", "jobs-zero", "retries", "seeds", "axis-set", "set-form", "run", "fn"],
 )

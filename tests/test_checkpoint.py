@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from refcla.cla import ClassifiedReplay
-from refcla.lifetime import LifetimeTracker
-from refcla.noise import OrnsteinUhlenbeck
-from refcla.replay import BetaSchedule, PrioritizedReplay
-from refcla.schemes import make_replay
-from refcla.train import (
+from refcla.agent.noise import OrnsteinUhlenbeck
+from refcla.replay.cla import ClassifiedReplay
+from refcla.replay.lifetime import LifetimeTracker
+from refcla.replay.per import BetaSchedule, PrioritizedReplay
+from refcla.replay.schemes import make_replay
+from refcla.run.train import (
     CHECKPOINT_NAME,
     CheckpointError,
     TrainConfig,
@@ -249,7 +249,7 @@ def test_missing_key_names_the_file_and_the_key(tmp_path, trained_state, key):
         (lambda s: s.__setitem__("env_random", {"kind": "RandomState"}), "env_random"),
         (lambda s: s["log"].__setitem__("episodes", [[1, 2, "x", 4]]), "log/episodes"),
         (lambda s: s["agent"].__setitem__("actor", np.zeros(3)), "actor"),
-        (lambda s: s.__setitem__("format", "refcla.train/1"), "training checkpoint"),
+        (lambda s: s.__setitem__("format", "refcla.run.train/1"), "training checkpoint"),
     ],
 )
 def test_crafted_states_are_refused_with_the_file_named(tmp_path, trained_state, edit, match):

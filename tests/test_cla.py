@@ -1,4 +1,4 @@
-"""Kernels of refcla.cla: Eq. (9), the Alg. 2 segmentation and the Alg. 3 swap kernel.
+"""Kernels of refcla.replay.cla: Eq. (9), the Alg. 2 segmentation and the Alg. 3 swap kernel.
 
 Each kernel is compared with the plain-Python reference in ``_cla_model`` and with its
 own uncompiled ``.py_func``; the segmentation properties of issue 3 are checked on
@@ -17,7 +17,7 @@ from _cla_model import segmentation as ref_segmentation
 from hypothesis import given
 from hypothesis import strategies as st
 
-from refcla import cla
+from refcla.replay import cla
 
 pytestmark = pytest.mark.kernel
 

@@ -27,8 +27,8 @@ from hypothesis.stateful import (
     rule,
 )
 
-from refcla import cla
-from refcla.cla import ClassifiedReplay
+from refcla.replay import cla
+from refcla.replay.cla import ClassifiedReplay
 
 EPS = 1e-6
 td_values = st.one_of(

@@ -159,7 +159,7 @@ def test_resume_refuses_a_config_file_that_changes_the_run(tmp_path, finished_ru
 
 
 def test_divergence_exits_3(tmp_path, capsys, monkeypatch):
-    from refcla.train import Trainer
+    from refcla.run.train import Trainer
 
     original = Trainer._run_episode
 
@@ -182,7 +182,7 @@ def test_divergence_exits_3(tmp_path, capsys, monkeypatch):
 
 
 def test_keyboard_interrupt_exits_130(tmp_path, capsys, monkeypatch):
-    from refcla.train import Trainer
+    from refcla.run.train import Trainer
 
     def interrupted(self, out=None, progress=False):
         raise KeyboardInterrupt
@@ -193,12 +193,12 @@ def test_keyboard_interrupt_exits_130(tmp_path, capsys, monkeypatch):
 
 
 def test_a_locked_run_folder_is_refused(tmp_path, capsys):
-    from refcla.sweep import run_lock
+    from refcla.run.sweep import run_lock
 
     out = tmp_path / "r"
     out.mkdir()
     code = (
-        "import sys, time; from refcla.sweep import run_lock\n"
+        "import sys, time; from refcla.run.sweep import run_lock\n"
         "with run_lock(sys.argv[1]):\n    print('locked', flush=True); time.sleep(60)\n"
     )
     holder = subprocess.Popen(

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from hypothesis import given
 
-from refcla.conformance.test_cla_properties import swap_inputs
+from refcla.golden.conformance.test_cla_properties import swap_inputs
 
 BROKEN = "refcla.golden.adapters.broken:BrokenAdapter"
 
@@ -30,7 +30,7 @@ def _run(args: list[str], env_extra: dict | None = None) -> subprocess.Completed
 
 def test_suite_passes_on_the_reference_adapter():
     out = _run(
-        ["-m", "pytest", "-q", "-p", "no:cacheprovider", "--pyargs", "refcla.conformance"],
+        ["-m", "pytest", "-q", "-p", "no:cacheprovider", "--pyargs", "refcla.golden.conformance"],
         {
             "REFCLA_ADAPTER": "refcla.golden.adapters.refcla_adapter:RefclaAdapter",
             "HYPOTHESIS_PROFILE": "ci",

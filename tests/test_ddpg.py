@@ -13,10 +13,10 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-import refcla.ddpg as ddpg_mod
-import refcla.nn as nn_mod
-from refcla.ddpg import DDPG, NonFiniteError
-from refcla.nn import MLP
+import refcla.agent.ddpg as ddpg_mod
+import refcla.agent.nn as nn_mod
+from refcla.agent.ddpg import DDPG, NonFiniteError
+from refcla.agent.nn import MLP
 
 H = 1e-5  # finite-difference step
 TOL = 1e-6  # relative error bound
@@ -179,7 +179,7 @@ def test_actor_gradient_matches_finite_differences(setup):
 
 
 def optimiser_ref(kind, theta, grad, state, lr, wd, mask):
-    """One step of the optimiser formulas (refcla.nn docstrings) in plain NumPy."""
+    """One step of the optimiser formulas (refcla.agent.nn docstrings) in plain NumPy."""
     t = int(state["t"]) + 1
     g = grad + wd * mask * theta
     m = 0.9 * state["m"] + 0.1 * g
@@ -412,7 +412,7 @@ def test_foreign_states_are_rejected_and_change_nothing():
     del bad["updates"]
     with pytest.raises(ValueError, match="updates"):
         a.load_state_dict(bad)
-    with pytest.raises(ValueError, match="refcla.ddpg"):
+    with pytest.raises(ValueError, match="refcla.agent.ddpg"):
         a.load_state_dict({"format": np.array("something else")})
     states_equal(a.state_dict(), before)
 
@@ -585,8 +585,8 @@ class SpiedUfunc:
 
 
 class DtypeSpy:
-    """Stands in for ``numpy`` inside refcla.nn and refcla.ddpg: every float array or float
-    scalar passed to or returned by a numpy function must have ``dtype``."""
+    """Stands in for ``numpy`` inside refcla.agent.nn and refcla.agent.ddpg: every float array
+    or float scalar passed to or returned by a numpy function must have ``dtype``."""
 
     def __init__(self, module, dtype):
         self._module = module

@@ -27,7 +27,7 @@ COMPILE = """
 import json, sys
 {pre}
 import refcla
-import refcla.sumtree as t
+import refcla.replay.sumtree as t
 assert t.tree_depth(1024) == 10
 import numba
 print(json.dumps({{

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from refcla.lifetime import LifetimeTracker, lifetime_swap, lifetime_write
-from refcla.replay import PrioritizedReplay
+from refcla.replay.lifetime import LifetimeTracker, lifetime_swap, lifetime_write
+from refcla.replay.per import PrioritizedReplay
 
 pytestmark = pytest.mark.kernel
 

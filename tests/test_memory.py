@@ -12,9 +12,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from refcla import memory
 from refcla.cli import main
-from refcla.schemes import make_replay
+from refcla.replay import memory
+from refcla.replay.schemes import make_replay
 
 IDP = "inverted_double_pendulum"
 IP = "inverted_pendulum"
@@ -184,7 +184,7 @@ def test_dtype_spellings_and_bad_dtypes():
 
 
 def test_scheme_names_are_refclas():
-    from refcla.schemes import SCHEMES
+    from refcla.replay.schemes import SCHEMES
 
     assert memory.SCHEME_NAMES == SCHEMES
 

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from refcla.nn import (
+from refcla.agent.nn import (
     ACTIVATIONS,
     MLP,
     Adam,

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from refcla.noise import OrnsteinUhlenbeck
+from refcla.agent.noise import OrnsteinUhlenbeck
 
 
 def test_defaults():

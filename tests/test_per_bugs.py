@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from refcla.replay import BetaSchedule, PrioritizedReplay
-from refcla.sumtree import SumTree, tree_set
+from refcla.replay.per import BetaSchedule, PrioritizedReplay
+from refcla.replay.sumtree import SumTree, tree_set
 
 
 def buffer(n, capacity=None, **kw):

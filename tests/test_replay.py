@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from refcla.replay import (
+from refcla.replay.per import (
     Batch,
     BetaSchedule,
     PrioritizedReplay,
@@ -18,7 +18,7 @@ from refcla.replay import (
     replay_update,
     replay_write,
 )
-from refcla.sumtree import tree_size
+from refcla.replay.sumtree import tree_size
 
 
 def py(kernel):
@@ -77,7 +77,7 @@ def buffer_state(draw):
     mins = np.full(2 * size, np.inf)
     sums[size : size + n] = masses
     mins[size : size + n] = masses
-    from refcla.sumtree import tree_rebuild
+    from refcla.replay.sumtree import tree_rebuild
 
     tree_rebuild(sums, mins, size)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))

@@ -20,7 +20,7 @@ from hypothesis.stateful import (
     rule,
 )
 
-from refcla.replay import PrioritizedReplay
+from refcla.replay.per import PrioritizedReplay
 
 OBS, ACT = 2, 1
 reals = st.floats(-1e3, 1e3, allow_nan=False)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from refcla import cli
-from refcla.cla import ClassifiedReplay
-from refcla.replay import PrioritizedReplay
-from refcla.schemes import SCHEMES, make_replay, scheme_options
+from refcla.replay.cla import ClassifiedReplay
+from refcla.replay.per import PrioritizedReplay
+from refcla.replay.schemes import SCHEMES, make_replay, scheme_options
 
 
 def fill(buf, n, seed=0):

@@ -14,7 +14,7 @@ dropped tag breaks the build, not the reader:
   source of at least one code reference of the row (the row points at code that says so);
 * every ``decisions.md#ID`` link names a decision that exists;
 * the worked example's blocks equal what the golden case ``worked_example`` says, and the
-  Eq. (10) figures equal what ``refcla.memory`` computes.
+  Eq. (10) figures equal what ``refcla.replay.memory`` computes.
 
 Tag grammar (the spec documents it too): ``Eq. (n)``; ``Eqs. (a)–(b)`` covers a..b;
 ``Alg. a l. n``; ``Alg. a l. n–m`` (en dash or hyphen) covers every line n..m; ``Alg. a l.
@@ -687,8 +687,8 @@ def render_worked_example() -> dict[str, str]:
 
 
 def render_eq10() -> dict[str, str]:
-    """The Eq. (10) figures the spec quotes, from ``refcla.memory``."""
-    from refcla import memory
+    """The Eq. (10) figures the spec quotes, from ``refcla.replay.memory``."""
+    from refcla.replay import memory
 
     rows = []
     for task, scheme, capacity in (
@@ -765,7 +765,8 @@ def test_generated_blocks_equal_the_golden_case_and_the_code():
             bad.append(f"block {name!r}:\n" + "\n".join(diff))
     assert not bad, (
         "the worked example no longer matches refcla/golden/data/worked_example.json "
-        "(or Eq. (10) refcla.memory); run `python tests/test_spec.py --write`:\n" + "\n\n".join(bad)
+        "(or Eq. (10) refcla.replay.memory); run `python tests/test_spec.py --write`:\n"
+        + "\n\n".join(bad)
     )
 
 

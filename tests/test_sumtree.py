@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from refcla.sumtree import (
+from refcla.replay.sumtree import (
     SumTree,
     tree_argmin,
     tree_depth,

@@ -1,6 +1,6 @@
 """The sweep runner: spec checking, grid expansion, resumption, retries, tables, backends.
 
-The runs here use ``refcla.sweep.synthetic_run`` (or small run functions defined below),
+The runs here use ``refcla.run.sweep.synthetic_run`` (or small run functions defined below),
 which write the files of a training run in milliseconds, so these tests exercise the
 runner, not the training loop.
 """
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import pytest
 
-from refcla import sweep
+from refcla.run import sweep
 
-SYNTHETIC = "refcla.sweep:synthetic_run"
+SYNTHETIC = "refcla.run.sweep:synthetic_run"
 
 
 def _spec(**extra) -> dict:
@@ -145,7 +145,7 @@ def test_bad_specs_are_rejected_by_name_and_left_unchanged(change, word):
 def test_toml_and_json_specs_read_alike(tmp_path):
     pytest.importorskip("tomllib")
     (tmp_path / "a.toml").write_text(
-        'run = "refcla.sweep:synthetic_run"\nseeds = 2\n[config]\nsteps = 300\n'
+        'run = "refcla.run.sweep:synthetic_run"\nseeds = 2\n[config]\nsteps = 300\n'
         '[[grid]]\nscheme = ["per", "per+cla"]\ncapacity = [100, 200]\nphi = [1.0, 0.5]\n'
     )
     spec = _spec()
@@ -284,7 +284,7 @@ def test_ray_backend_matches_the_local_pool(tmp_path):
 
 def test_parser_building_imports_nothing_heavy():
     code = (
-        "import argparse, sys; from refcla.sweep import add_sweep_parser;"
+        "import argparse, sys; from refcla.run.sweep import add_sweep_parser;"
         "p = argparse.ArgumentParser(); add_sweep_parser(p.add_subparsers()); p.format_help();"
         "print(','.join(m for m in ('numpy', 'numba', 'mujoco', 'tqdm') if m in sys.modules))"
     )
@@ -504,7 +504,7 @@ def test_figure_scripts_run_on_synthetic_sweep_results(tmp_path):
 
 
 def test_a_tiny_real_training_sweep(tmp_path):
-    """The default run function trains through refcla.train and the tables fill."""
+    """The default run function trains through refcla.run.train and the tables fill."""
     pytest.importorskip("mujoco")
     spec = sweep.resolve_spec(
         {
@@ -526,7 +526,7 @@ def test_a_tiny_real_training_sweep(tmp_path):
     assert report.ok, report.text()
     rows = _rows(tmp_path / "summary.csv")
     assert [r["steps"] for r in rows] == ["300", "300"]
-    from refcla.train import CHECKPOINT_NAME
+    from refcla.run.train import CHECKPOINT_NAME
 
     # keep_checkpoints = false: the final checkpoint goes once a run is complete.
     assert list(tmp_path.glob(f"runs/*/{CHECKPOINT_NAME}")) == []

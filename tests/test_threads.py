@@ -45,7 +45,7 @@ def _train(tmp_path, name: str, env_threads: str | None, *flags: str) -> dict:
     import subprocess
     import sys
 
-    from refcla.train import load_checkpoint
+    from refcla.run.train import load_checkpoint
 
     env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
     if env_threads is not None:

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from refcla.train import (
+from refcla.run.train import (
     CheckpointError,
     DivergenceError,
     TrainConfig,

@@ -2,7 +2,7 @@
 
 Every figure script writes ``validation/figures/<name>.png`` and ``<name>.csv`` (the
 numbers behind the plot), and reads training results from sweep folders under
-``validation/results/<sweep name>/`` (layout: ``refcla.sweep``). The environment
+``validation/results/<sweep name>/`` (layout: ``refcla.run.sweep``). The environment
 variables ``REFCLA_FIGURES`` and ``REFCLA_RESULTS`` move either folder.
 """
 

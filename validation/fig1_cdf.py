@@ -1,6 +1,6 @@
 r"""Fig. 1: CDF of the PER sampling probability over the sorted buffer, with the K regions.
 
-Fill a ``refcla.replay.PrioritizedReplay`` of N = 1000 slots, give the experiences
+Fill a ``refcla.replay.per.PrioritizedReplay`` of N = 1000 slots, give the experiences
 priorities p = |δ| + ε, sort the probabilities P(j) = p_j^α / Σ p^α (Eq. (7)) in
 descending order and plot their cumulative sum. The K = 32 regions of equal probability
 mass, one sample each (stratified sampling, Alg. 1 l. 14), have their boundaries where
@@ -36,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--column", default="td_abs", help="column of --td-csv")
     args = ap.parse_args(argv)
 
-    from refcla.replay import PrioritizedReplay
+    from refcla.replay.per import PrioritizedReplay
 
     rng = np.random.default_rng(args.seed)
     if args.td_csv:

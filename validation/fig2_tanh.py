@@ -2,7 +2,7 @@ r"""Fig. 2: the segmentation curve F(i) = tanh(C tan(0.5π i / N)) of Eq. (9), N
 
 Left: F(i) over the ascending TD-error rank i for several C, with the S = 16 segment
 levels s/S (rank i goes to segment ⌊S F(i)⌋). Right: the resulting segment sizes, from
-``refcla.cla.segment_sizes``: for C >= 1 the curve is concave, so the segments of
+``refcla.replay.cla.segment_sizes``: for C >= 1 the curve is concave, so the segments of
 small TD errors hold few experiences and those of large TD errors many.
 
 Outputs: ``validation/figures/fig2_tanh.png`` and ``fig2_tanh.csv`` (i, then F(i) for
@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--C", type=float, nargs="+", default=[0.25, 0.5, 1.0, 2.0, 4.0])
     args = ap.parse_args(argv)
 
-    from refcla import cla
+    from refcla.replay import cla
 
     n, S = args.capacity, args.segments
     default_c = getattr(cla, "DEFAULT_C", None)

@@ -34,8 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
 
-    from refcla import cla
-    from refcla.train import TrainConfig, Trainer
+    from refcla.replay import cla
+    from refcla.run.train import TrainConfig, Trainer
 
     config = TrainConfig(
         task=args.task,

@@ -13,7 +13,7 @@ This script trains short DDPG runs (default IDP, PER+CLA at N = 669 for φ = 1, 
 PER at M = 10000, ``--periods`` segmentation periods after warm-up and the first fill)
 and measures, per period of N (or M) steps:
 
-* memory: Eq. (10) words from ``refcla.memory`` (the paper's accounting) and the bytes
+* memory: Eq. (10) words from ``refcla.replay.memory`` (the paper's accounting) and the bytes
   refcla really allocates (``nbytes``);
 * inference times: actor forward passes for acting (counted by wrapping
   ``agent.act``) plus TD-error evaluations for segmentation (``ClassifiedReplay``
@@ -45,8 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
 
-    from refcla import memory
-    from refcla.train import TrainConfig, Trainer
+    from refcla.replay import memory
+    from refcla.run.train import TrainConfig, Trainer
 
     N, M = args.capacity, args.per_capacity
     rows = []

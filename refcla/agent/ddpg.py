@@ -9,7 +9,7 @@ bound, :math:`\mu(s) = \bar a \odot \tanh(z)`. The critic :math:`Q(s, a|\theta^Q
 enters at the second layer, concatenated to the output of the first hidden layer, as in
 original DDPG (Lillicrap et al. 2016); ``action_layer=0`` concatenates it to the observation
 instead. The target networks :math:`\mu'` and :math:`Q'` start equal to the networks
-(Alg. 1 l. 2). Initialisation and storage are described in :mod:`refcla.nn`.
+(Alg. 1 l. 2). Initialisation and storage are described in :mod:`refcla.agent.nn`.
 
 One update (:meth:`DDPG.update`)
 --------------------------------
@@ -73,7 +73,7 @@ from typing import Any
 
 import numpy as np
 
-from refcla.nn import (
+from refcla.agent.nn import (
     _BIG,
     MLP,
     Adam,
@@ -87,7 +87,7 @@ from refcla.nn import (
 
 __all__ = ["DDPG", "NonFiniteError", "STATE_FORMAT"]
 
-STATE_FORMAT = "refcla.ddpg/1"
+STATE_FORMAT = "refcla.agent.ddpg/1"
 """Format tag stored in :meth:`DDPG.state_dict`."""
 
 _OPTIMIZERS = {"adamax": Adamax, "adam": Adam}
@@ -160,9 +160,9 @@ class DDPG:
         ``"updated"`` (default): the actor step uses the critic after this update's critic
         step; ``"pre_update"``: the critic before it.
     beta1, beta2, eps
-        Optimiser constants (see :class:`refcla.nn.Adamax`).
+        Optimiser constants (see :class:`refcla.agent.nn.Adamax`).
     hidden_init, final_init
-        Initialisation half-widths (see :class:`refcla.nn.MLP`).
+        Initialisation half-widths (see :class:`refcla.agent.nn.MLP`).
     td_chunk
         Rows per block in :meth:`td_errors` (bounds its memory; default 1024).
     dtype

@@ -1,7 +1,7 @@
 r"""Multilayer perceptrons with hand-written backpropagation, and the Adamax and Adam optimisers.
 
 This module knows nothing about reinforcement learning: it provides the building blocks
-that :mod:`refcla.ddpg` assembles into an actor and a critic.
+that :mod:`refcla.agent.ddpg` assembles into an actor and a critic.
 
 Forward pass
 ------------

@@ -220,7 +220,7 @@ def _cmd_conformance(args: argparse.Namespace) -> int:
     if extra[:1] == ["--"]:
         extra = extra[1:]
     seed = None
-    if profile not in ("dev", "ci"):  # refcla.conformance.plugin.DERANDOMIZED
+    if profile not in ("dev", "ci"):  # refcla.golden.conformance.plugin.DERANDOMIZED
         given = [a for a in extra if a.startswith("--hypothesis-seed")]
         if given:
             text = given[0].partition("=")[2] or extra[extra.index(given[0]) + 1]
@@ -230,9 +230,9 @@ def _cmd_conformance(args: argparse.Namespace) -> int:
             extra += ["--hypothesis-seed", str(seed)]
     argv = [
         "--pyargs",
-        "refcla.conformance",
+        "refcla.golden.conformance",
         "-p",
-        "refcla.conformance.plugin",
+        "refcla.golden.conformance.plugin",
         "-p",
         "no:cacheprovider",
         "--conformance-profile",

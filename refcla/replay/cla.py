@@ -100,8 +100,8 @@ import math
 import numpy as np
 from numba import njit
 
-from refcla.lifetime import LifetimeTracker
-from refcla.replay import (
+from refcla.replay.lifetime import LifetimeTracker
+from refcla.replay.per import (
     Batch,
     PrioritizedReplay,
     _check_config,
@@ -483,7 +483,7 @@ _INT64 = np.dtype(np.int64)
 _FLOAT64 = np.dtype(np.float64)
 
 #: Format tag of ``ClassifiedReplay.state_dict``.
-STATE_FORMAT = "refcla.cla/1"
+STATE_FORMAT = "refcla.replay.cla/1"
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ from numba import njit
 __all__ = ["LifetimeTracker", "lifetime_swap", "lifetime_write"]
 
 #: Format tag of ``LifetimeTracker.state_dict``.
-STATE_FORMAT = "refcla.lifetime/1"
+STATE_FORMAT = "refcla.replay.lifetime/1"
 
 
 @njit(cache=True)
@@ -164,7 +164,7 @@ class LifetimeTracker:
         self, state: dict[str, object], steps: int | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """Validate a :meth:`state_dict` for this tracker; return birth, swaps, records, count."""
-        from refcla.replay import _state_array, _state_int, _state_value
+        from refcla.replay.per import _state_array, _state_int, _state_value
 
         if _state_value(state, "format", "lifetime") != STATE_FORMAT:
             raise ValueError(f"lifetime state: format must be {STATE_FORMAT!r}")

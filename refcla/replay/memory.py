@@ -61,7 +61,7 @@ TASK_SHAPES: dict[str, tuple[int, int]] = {
 #: Bytes per double-precision word.
 WORD_BYTES = 8
 
-#: The scheme names of ``refcla.schemes.SCHEMES`` (a copy, so that this module does not
+#: The scheme names of ``refcla.replay.schemes.SCHEMES`` (a copy, so that this module does not
 #: import the buffers; a test keeps the two equal).
 SCHEME_NAMES = ("uniform", "per", "per+cla", "per+smallest")
 
@@ -157,7 +157,7 @@ def equal_memory_capacity(task: str, capacity: int, n_segments: int = 16) -> int
 
 
 def _tree_leaves(capacity: int) -> int:
-    """``refcla.sumtree.tree_size``: the smallest power of two ``>= capacity``."""
+    """``refcla.replay.sumtree.tree_size``: the smallest power of two ``>= capacity``."""
     return 1 << (capacity - 1).bit_length()
 
 

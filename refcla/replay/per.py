@@ -32,7 +32,7 @@ the paper's discussion of Fig. 1, and draws one transition per stratum: with
 .. math::  q_k = (k + u_k) \cdot \textstyle\sum_l m_l \,/\, K, \qquad k = 0, \dots, K-1,
 
 evaluated left to right in float64, and transition :math:`j_k` is the leaf whose
-prefix-sum interval contains :math:`q_k` (see ``refcla.sumtree``).
+prefix-sum interval contains :math:`q_k` (see ``refcla.replay.sumtree``).
 
 Importance-sampling weights (Eq. (8), Alg. 1 l. 15)
 ---------------------------------------------------
@@ -60,7 +60,7 @@ the probabilities come from. The ratio form never divides by an underflowed P(j)
 with :math:`n` the mini-batches drawn so far, computed from :math:`n` (never accumulated),
 so :math:`\beta = 1` from :math:`n = 90{,}010` on (``BetaSchedule.value``, ``step``).
 The weights enter the critic loss of Eq. (4) as :math:`L = \frac1K\sum_i w_i\delta_i^2`
-(``refcla.ddpg``).
+(``refcla.agent.ddpg``).
 
 Replace-the-smallest baseline
 -----------------------------
@@ -79,8 +79,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from refcla.lifetime import LifetimeTracker
-from refcla.sumtree import (
+from refcla.replay.lifetime import LifetimeTracker
+from refcla.replay.sumtree import (
     tree_argmin,
     tree_descend,
     tree_fix_paths,
@@ -322,7 +322,7 @@ def _is_real(x: object) -> bool:
 
 # ------------------------------------------------------------------ checkpoint states
 #: Format tags of ``PrioritizedReplay.state_dict`` and ``BetaSchedule.state_dict``.
-STATE_FORMAT = "refcla.replay/1"
+STATE_FORMAT = "refcla.replay.per/1"
 BETA_STATE_FORMAT = "refcla.beta/1"
 
 
@@ -538,7 +538,7 @@ class PrioritizedReplay:
         self._next_obs = np.zeros((n, self.obs_dim), dtype=dt)
         self._done = np.zeros(n, dtype=np.bool_)
         self._p = np.zeros(n, dtype=np.float64)
-        # Sum and min trees over the masses p**alpha (layout: refcla.sumtree).
+        # Sum and min trees over the masses p**alpha (layout: refcla.replay.sumtree).
         self._tsize = tree_size(n)
         self._sums = np.zeros(2 * self._tsize, dtype=np.float64)
         # The min tree is kept only when something reads it (global IS weights, or the

@@ -18,8 +18,8 @@ any other option is a ``TypeError`` that names the accepted ones.
 
 from __future__ import annotations
 
-from refcla.cla import ClassifiedReplay
-from refcla.replay import PrioritizedReplay
+from refcla.replay.cla import ClassifiedReplay
+from refcla.replay.per import PrioritizedReplay
 
 __all__ = ["SCHEMES", "make_replay", "scheme_options"]
 

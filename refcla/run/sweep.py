@@ -5,7 +5,7 @@ A sweep is the union of one or more grids. Each grid is a Cartesian product
 .. math::  \text{task} \times \text{scheme} \times \text{capacity} \times \phi \times
            \text{seed},
 
-and each point of it is one run of Algorithm 1 (``refcla.train``) with a
+and each point of it is one run of Algorithm 1 (``refcla.run.train``) with a
 ``TrainConfig`` built from the spec's shared ``config`` table, the grid's own ``config``
 table and the point's five coordinates, in that order of precedence.
 
@@ -18,7 +18,7 @@ structure as JSON (any Python)::
     description = "Fig. 6 (a)"
     seeds = 5                            # seeds 0..4 for grids that give none (or a list)
     keep_checkpoints = false             # delete the checkpoint once a run is complete
-    run = "refcla.sweep:train_run"       # the run function, "module:function"
+    run = "refcla.run.sweep:train_run"       # the run function, "module:function"
 
     [config]                             # TrainConfig fields shared by every run
     steps = 20000
@@ -39,7 +39,7 @@ structure as JSON (any Python)::
 ``phi`` matters only to ``per+cla``; for every other scheme it is set to 1 and the
 duplicate points this creates are dropped. ``capacity = "equal:N"`` is the PER buffer
 size M whose memory matches PER+CLA at buffer size N, M ≈ N + N_Extra (Eq. (10),
-Table I), computed with ``refcla.memory``.
+Table I), computed with ``refcla.replay.memory``.
 
 Run identity and resumption
 ---------------------------
@@ -48,7 +48,7 @@ capacity, φ and seed for people, and the first 8 hex digits of the SHA-256 of t
 complete configuration (and run function) so that two runs that differ in any other
 field never share a folder. A run is *complete* when its ``summary.json`` parses as a
 JSON object; complete runs are skipped on restart. An incomplete run restarts from its
-checkpoint (``refcla.train.CHECKPOINT_NAME``) when one is there and belongs to the same
+checkpoint (``refcla.run.train.CHECKPOINT_NAME``) when one is there and belongs to the same
 configuration (``train_run``), else from scratch. A run that raises, or whose worker
 process dies, is reported and retried once (``retries``); a run that fails every attempt
 leaves ``error.txt`` with the traceback in its folder and the status ``failed`` in
@@ -143,7 +143,7 @@ __all__ = [
 BLAS_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 #: The run function of a spec that names none.
-DEFAULT_RUN = "refcla.sweep:train_run"
+DEFAULT_RUN = "refcla.run.sweep:train_run"
 
 _TASK_ABBREVIATIONS = {"inverted_pendulum": "ip", "inverted_double_pendulum": "idp"}
 _AXES = ("task", "scheme", "capacity", "phi", "seed")
@@ -257,6 +257,7 @@ def resolve_spec(
     run = spec.get("run", DEFAULT_RUN)
     if not isinstance(run, str) or run.count(":") != 1:
         raise ValueError(f"run must be 'module:function', got {run!r}")
+    run = {old: new for new, old in _HASHED_AS.items()}.get(run, run)  # 0.1 names
     config = spec.get("config", {})
     if not isinstance(config, dict):
         raise ValueError("config must be a table of TrainConfig fields")
@@ -355,7 +356,7 @@ def equal_memory_capacity(task: str, capacity: int, config: dict) -> int:
     Table I: PER+CLA keeps N records plus N_Extra double words of lists, boundaries and
     pointers (Eq. (10)); M is that total in records, rounded to the nearest record.
     """
-    from refcla import memory
+    from refcla.replay import memory
 
     return int(
         memory.equal_memory_capacity(task, capacity, n_segments=config.get("n_segments", 16))
@@ -387,8 +388,17 @@ class Run:
         }
 
 
+#: Run functions under their refcla 0.1 names, which the run ids keep hashing (decision K8):
+#: the move into ``refcla.run`` must not rename every committed run folder.
+_HASHED_AS = {
+    "refcla.run.sweep:train_run": "refcla.run.sweep:train_run",
+    "refcla.run.sweep:synthetic_run": "refcla.run.sweep:synthetic_run",
+}
+
+
 def config_hash(config: dict, run: str = DEFAULT_RUN) -> str:
     """First 8 hex digits of the SHA-256 of the canonical JSON of ``config`` and ``run``."""
+    run = _HASHED_AS.get(run, run)
     text = json.dumps({"config": config, "run": run}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:8]
 
@@ -450,7 +460,7 @@ def validate_runs(runs: Iterable[Run], run: str) -> None:
     """Check every run's config with ``TrainConfig.validate`` when the run is ``train_run``."""
     if run != DEFAULT_RUN:
         return
-    from refcla.train import TrainConfig
+    from refcla.run.train import TrainConfig
 
     for r in runs:
         try:
@@ -547,7 +557,7 @@ def _locked_message(run_dir: Path) -> str | None:
 
 
 def _checkpoint_name() -> str:
-    from refcla.train import CHECKPOINT_NAME
+    from refcla.run.train import CHECKPOINT_NAME
 
     return CHECKPOINT_NAME
 
@@ -568,7 +578,7 @@ def train_run(config: dict, out: str | os.PathLike) -> dict:
 
 
 def _train_run(config: dict, out: Path) -> dict:
-    from refcla.train import CHECKPOINT_NAME, CheckpointError, TrainConfig, Trainer
+    from refcla.run.train import CHECKPOINT_NAME, CheckpointError, TrainConfig, Trainer
 
     cfg = TrainConfig.from_dict(config)
     trainer = None
@@ -591,7 +601,7 @@ def synthetic_run(config: dict, out: str | os.PathLike) -> dict:
     The returns follow a noisy saturating learning curve seeded by ``seed``; lifetimes
     are all equal to the capacity; ``per+cla`` runs get Fig. 4 boundary records swapped
     with probability 2K/N. For testing the sweep machinery and the figure
-    scripts without training (``run = "refcla.sweep:synthetic_run"``). Extra keys:
+    scripts without training (``run = "refcla.run.sweep:synthetic_run"``). Extra keys:
     ``synthetic_episode_length`` (default 50), ``synthetic_sleep`` (seconds per run).
     """
     import numpy as np
@@ -1176,7 +1186,7 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
         "--run",
         default=None,
         metavar="MODULE:FUNCTION",
-        help="run function instead of the spec's (e.g. refcla.sweep:synthetic_run)",
+        help="run function instead of the spec's (e.g. refcla.run.sweep:synthetic_run)",
     )
     p.add_argument("--dry-run", action="store_true", help="list the runs and their status")
     p.add_argument("--collect", action="store_true", help="only rewrite the tidy tables")
@@ -1186,7 +1196,7 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m refcla.sweep SPEC ...``: the ``refcla sweep`` command on its own."""
+    """``python -m refcla.run.sweep SPEC ...``: the ``refcla sweep`` command on its own."""
     parser = argparse.ArgumentParser(prog="refcla-sweep")
     sub = parser.add_subparsers(dest="command")
     add_sweep_parser(sub)
@@ -1199,7 +1209,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    # Re-import under the package name so that the pool pickles refcla.sweep._execute.
-    from refcla.sweep import main as _main
+    # Re-import under the package name so that the pool pickles refcla.run.sweep._execute.
+    from refcla.run.sweep import main as _main
 
     sys.exit(_main())

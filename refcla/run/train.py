@@ -120,7 +120,7 @@ class TrainConfig:
     n_segments: int = 16
     """Number of segments S (Eq. (9))."""
     tanh_c: float | None = None
-    """C of Eq. (9); ``None`` takes ``refcla.cla``'s default."""
+    """C of Eq. (9); ``None`` takes ``refcla.replay.cla``'s default."""
     phi: float = 1.0
     """Fraction φ of the buffer re-evaluated at each segmentation."""
     frozen_fraction: float = 0.2
@@ -130,7 +130,7 @@ class TrainConfig:
     ou_sigma: float = 0.2
     """Ornstein–Uhlenbeck scale σ."""
     ou_dt: float | None = 1.0
-    """Ornstein–Uhlenbeck time step (1: x ← x + θ(μ−x) + σ·n); ``None``: ``refcla.noise``'s."""
+    """Ornstein–Uhlenbeck time step (1: x ← x + θ(μ−x) + σ·n); ``None``: the noise module's."""
     explore_until: int | None = None
     """Stop exploration noise and CLA swaps from this step on (paper Fig. 5); ``None``: never."""
     eval_every: int = 2_500
@@ -158,7 +158,7 @@ class TrainConfig:
         layers). Each message names the field and the allowed range (decision C5).
         """
         from refcla import envs
-        from refcla.schemes import SCHEMES
+        from refcla.replay.schemes import SCHEMES
 
         choices = {
             "task": tuple(sorted(envs.TASKS)),
@@ -387,7 +387,7 @@ def replay_bytes(config: TrainConfig) -> int:
     without allocating anything.
     """
     from refcla import envs
-    from refcla.sumtree import tree_size
+    from refcla.replay.sumtree import tree_size
 
     spec = envs.TASKS[config.task]
     n = config.resolved_capacity()
@@ -454,7 +454,7 @@ _HEADER_LEN = len(_MAGIC) + len(_DIGEST_PREFIX) + 64 + 1
 _META = "__meta__"
 #: Format tag of the metadata and of ``Trainer.state``.
 CHECKPOINT_FORMAT = "refcla.checkpoint/2"
-TRAIN_STATE_FORMAT = "refcla.train/2"
+TRAIN_STATE_FORMAT = "refcla.run.train/2"
 
 
 def _split(obj: object, arrays: dict[str, np.ndarray], path: str) -> object:
@@ -667,10 +667,10 @@ class Trainer:
 
     def __init__(self, config: TrainConfig) -> None:
         from refcla import envs
-        from refcla.ddpg import DDPG
-        from refcla.noise import OrnsteinUhlenbeck
-        from refcla.replay import BetaSchedule
-        from refcla.schemes import make_replay, scheme_options
+        from refcla.agent.ddpg import DDPG
+        from refcla.agent.noise import OrnsteinUhlenbeck
+        from refcla.replay.per import BetaSchedule
+        from refcla.replay.schemes import make_replay, scheme_options
 
         config.validate()
         check_memory(config)

@@ -18,7 +18,7 @@ f = 0.2, K = 64):
 * ``update``: ``update_priorities`` of ``PrioritizedReplay`` and of a segmented
   ``ClassifiedReplay`` (priorities, Alg. 3, swaps applied to rows, trees and lifetimes,
   Fig. 4 record), per mini-batch, blocks alternating;
-* ``training step``: if ``refcla.ddpg`` is importable, one ``DDPG.update`` at K = 64 with
+* ``training step``: if ``refcla.agent.ddpg`` is importable, one ``DDPG.update`` at K = 64 with
   the paper's 400-300 networks and ``td_errors`` over N rows, to put the CLA cost beside
   a training step: ratio = (per step + CLA extra) / (per step), where per step = DDPG
   update + PER sample + PER update, and CLA extra = update difference + segment / N +
@@ -49,9 +49,9 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from refcla import cla
-from refcla.cla import ClassifiedReplay
-from refcla.replay import PrioritizedReplay
+from refcla.replay import cla
+from refcla.replay.cla import ClassifiedReplay
+from refcla.replay.per import PrioritizedReplay
 
 OBS_DIM, ACT_DIM, K, S, C, F_FRAC = 11, 1, 64, 16, 1.0, 0.2
 SUB = 20  # calls per timed block of update_priorities
@@ -195,7 +195,7 @@ def bench_buffers(n: int, repeats: int, block: int, rng: np.random.Generator) ->
 
 def bench_training_step(ns: list[int], repeats: int, rng: np.random.Generator) -> dict | None:
     try:
-        from refcla.ddpg import DDPG
+        from refcla.agent.ddpg import DDPG
     except ImportError:
         return None
     agent = DDPG(OBS_DIM, ACT_DIM, 1.0, np.random.default_rng(0))

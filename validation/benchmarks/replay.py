@@ -1,4 +1,4 @@
-"""Benchmark of one PER cycle: refcla.replay.PrioritizedReplay against cpprb.
+"""Benchmark of one PER cycle: refcla.replay.per.PrioritizedReplay against cpprb.
 
 One cycle (issue 2) is what a training step asks of the buffer:
 
@@ -43,7 +43,7 @@ HERE = Path(__file__).resolve().parent
 
 
 def _fill_refcla(n: int, rng: np.random.Generator, track_lifetimes: bool = False):
-    from refcla.replay import PrioritizedReplay
+    from refcla.replay.per import PrioritizedReplay
 
     buf = PrioritizedReplay(
         n, OBS_DIM, ACT_DIM, alpha=ALPHA, epsilon=EPS, track_lifetimes=track_lifetimes
@@ -163,7 +163,7 @@ def _compiled_cycles():
     compiled work of the cycle, in the cycle's own cache state, with no Python in it."""
     from numba import njit
 
-    from refcla.replay import replay_sample, replay_update
+    from refcla.replay.per import replay_sample, replay_update
 
     @njit
     def cycles(sums, mins, size, uniforms, beta, glob, obs, act, rew, nxt, done,
@@ -180,7 +180,7 @@ def _compiled_cycles():
 
 def _parts(buf, g, uniforms, batches, tds):
     """The pieces of one cycle, each a function that runs them over the whole block."""
-    from refcla.replay import replay_sample, replay_update
+    from refcla.replay.per import replay_sample, replay_update
 
     nothing19, nothing11 = _nothing_kernels()
     cycles = _compiled_cycles()
@@ -290,7 +290,7 @@ _STARTUP = r"""
 import time
 t0 = time.perf_counter()
 import numpy as np
-from refcla.replay import PrioritizedReplay
+from refcla.replay.per import PrioritizedReplay
 t1 = time.perf_counter()
 buf = PrioritizedReplay(1000, 11, 1)
 rng = np.random.default_rng(0)
@@ -301,7 +301,7 @@ b = buf.sample(64, rng, 0.4)
 t3 = time.perf_counter()
 buf.update_priorities(b.indices, np.ones(64))
 t4 = time.perf_counter()
-from refcla import replay
+from refcla.replay import per as replay
 hit = int(bool(replay.replay_sample.stats.cache_hits))
 print(t1 - t0, t2 - t1, t3 - t2, t4 - t3, hit)
 """

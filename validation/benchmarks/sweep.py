@@ -32,7 +32,7 @@ HERE = Path(__file__).resolve().parent
 
 
 def _spec(runs: int, steps: int, warmup: int) -> dict:
-    from refcla.sweep import resolve_spec
+    from refcla.run.sweep import resolve_spec
 
     return resolve_spec(
         {
@@ -51,7 +51,7 @@ def _spec(runs: int, steps: int, warmup: int) -> dict:
 
 
 def _time_sweep(spec: dict, jobs: int) -> float:
-    from refcla.sweep import run_sweep
+    from refcla.run.sweep import run_sweep
 
     with tempfile.TemporaryDirectory(prefix="refcla-bench-sweep-") as tmp:
         start = time.perf_counter()

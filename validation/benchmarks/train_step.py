@@ -1,6 +1,6 @@
 """Cost of one training step (Alg. 1 l. 9–23) against its two unavoidable parts.
 
-For each scheme, a :class:`refcla.train.Trainer` on the inverted double pendulum
+For each scheme, a :class:`refcla.run.train.Trainer` on the inverted double pendulum
 (N = 669, K = 64, the paper's networks) is warmed up, then timed over blocks of
 training steps through ``Trainer._run_episode`` (no evaluation, no checkpoint). The
 reference is the bare work every step must do: one ``DDPG.update`` on a sampled batch
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from refcla.train import TrainConfig, Trainer
+from refcla.run.train import TrainConfig, Trainer
 
 
 def _clock() -> float:

@@ -1,4 +1,4 @@
-"""Benchmark of one DDPG update (refcla.ddpg) against the matrix products it needs.
+"""Benchmark of one DDPG update (refcla.agent.ddpg) against the matrix products it needs.
 
 Shapes are those of the inverted double pendulum (observation 11, action 1), hidden layers
 400 and 300, mini-batch K = 64, the action entering the critic at the second layer.
@@ -48,9 +48,9 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-import refcla.ddpg as ddpg_mod  # noqa: E402
-import refcla.nn as nn_mod  # noqa: E402
-from refcla.ddpg import DDPG  # noqa: E402
+import refcla.agent.ddpg as ddpg_mod  # noqa: E402
+import refcla.agent.nn as nn_mod  # noqa: E402
+from refcla.agent.ddpg import DDPG  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 OBS, ACT, HIDDEN, K = 11, 1, (400, 300), 64

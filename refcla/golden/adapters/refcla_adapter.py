@@ -23,7 +23,7 @@ OUTCOME_NAMES = {1: "swapped", 2: "no_partner", 3: "sample_frozen", 4: "self"}
 
 
 def _kernel_takes_tally() -> bool:
-    from refcla.cla import classification_swap
+    from refcla.replay.cla import classification_swap
 
     fn = getattr(classification_swap, "py_func", classification_swap)
     return "tally" in inspect.signature(fn).parameters
@@ -66,7 +66,7 @@ class RefclaAdapter:
         per query), ``min`` (the smallest leaf ever set, wherever it moved; ``inf`` if
         none) and ``argmin`` (its address, the lowest on ties; -1 if none).
         """
-        from refcla.sumtree import SumTree
+        from refcla.replay.sumtree import SumTree
 
         tree = SumTree(int(capacity))
         tree.set(_i64(set_indices), _f64(set_values))
@@ -87,7 +87,7 @@ class RefclaAdapter:
     def _filled(
         self, capacity: int, alpha: float, epsilon: float, td_errors: Any, weight_norm: str
     ) -> Any:
-        from refcla.replay import PrioritizedReplay
+        from refcla.replay.per import PrioritizedReplay
 
         td = _f64(td_errors)
         buf = PrioritizedReplay(
@@ -141,7 +141,7 @@ class RefclaAdapter:
 
         Returns ``beta`` (float64, one per entry of ``n_batches``).
         """
-        from refcla.replay import BetaSchedule
+        from refcla.replay.per import BetaSchedule
 
         sched = BetaSchedule(start=float(start), increment=float(increment), end=float(end))
         return {"beta": np.array([sched.value(int(n)) for n in _i64(n_batches)])}
@@ -160,7 +160,7 @@ class RefclaAdapter:
         Returns ``addresses`` (the slot each add wrote, in order), ``priorities`` (p of
         the filled slots), ``max_priority`` and ``write_pointer`` (the next address).
         """
-        from refcla.replay import PrioritizedReplay
+        from refcla.replay.per import PrioritizedReplay
 
         buf = PrioritizedReplay(
             int(capacity),
@@ -194,7 +194,7 @@ class RefclaAdapter:
         Returns ``F`` (float64, n), ``rank_segment`` (``min(S-1, floor(S·F(i)))``) and
         ``sizes`` (ranks per segment, length S).
         """
-        from refcla.cla import segment_ranks, segment_sizes, tanh_cdf
+        from refcla.replay.cla import segment_ranks, segment_sizes, tanh_cdf
 
         F = np.array([tanh_cdf(i, int(n), float(C)) for i in range(int(n))], dtype=np.float64)
         return {
@@ -217,7 +217,7 @@ class RefclaAdapter:
         Returns ``n_fresh``, ``lower_bounds`` (S), ``lengths`` (L_s, S), ``lists``
         (List_0, …, List_{S-1} concatenated, N) and ``segment_of`` (N).
         """
-        from refcla.cla import n_fresh, segment_ranks, segmentation
+        from refcla.replay.cla import n_fresh, segment_ranks, segmentation
 
         values = _f64(td_abs)
         N = values.size
@@ -262,7 +262,7 @@ class RefclaAdapter:
         ``sample_frozen`` or ``self``), ``swaps`` (rows ``[addr_i, addr_cla]`` in order),
         ``s_ptr`` and ``contents_after``.
         """
-        from refcla.cla import classification_swap, n_frozen
+        from refcla.replay.cla import classification_swap, n_frozen
 
         N = int(capacity)
         lb = _f64(lower_bounds)
@@ -334,7 +334,7 @@ class RefclaAdapter:
         ``births``, ``overwrite_steps``, ``swap_counts``, and the per-slot ``birth``
         (-1 for an empty slot) and ``swaps`` at the end.
         """
-        from refcla.lifetime import LifetimeTracker
+        from refcla.replay.lifetime import LifetimeTracker
 
         tracker = LifetimeTracker(int(capacity))
         step = 0
@@ -370,7 +370,7 @@ class RefclaAdapter:
         ``memory_transitions`` (N + N_Extra / W), ``inferences`` ((1 + φ)N for per+cla)
         and ``sorted_elements`` (φN for per+cla).
         """
-        from refcla.memory import memory_report
+        from refcla.replay.memory import memory_report
 
         rep = memory_report(
             task=task,
@@ -419,7 +419,7 @@ class RefclaAdapter:
         ∂Q/∂a of a critic; shape (n, 0) without side input), ``grad_weights`` and
         ``grad_biases`` (lists, one per layer).
         """
-        from refcla.nn import MLP
+        from refcla.agent.nn import MLP
 
         pairs = [
             (np.asarray(w, dtype=np.float64), _f64(b)) for w, b in zip(weights, biases, strict=True)
@@ -476,7 +476,7 @@ class RefclaAdapter:
         Returns ``params`` (after each step, one row per step) and the final moments
         ``m`` and ``second`` (u for Adamax, v for Adam).
         """
-        from refcla.nn import Adam, Adamax
+        from refcla.agent.nn import Adam, Adamax
 
         cls = {"adamax": Adamax, "adam": Adam}[kind]
         theta = _f64(params).copy()
@@ -503,7 +503,7 @@ class RefclaAdapter:
         ``normals`` has one row of standard normals per step. Returns ``x`` (one row
         per step).
         """
-        from refcla.noise import OrnsteinUhlenbeck
+        from refcla.agent.noise import OrnsteinUhlenbeck
 
         z = np.asarray(normals, dtype=np.float64)
         proc = OrnsteinUhlenbeck(
@@ -528,7 +528,7 @@ class RefclaAdapter:
         target updates θ' ← τθ + (1-τ)θ'. Returns ``td_errors`` (signed, before the
         update) and the four new flat vectors.
         """
-        from refcla.ddpg import DDPG
+        from refcla.agent.ddpg import DDPG
 
         c = dict(config)
         agent = DDPG.from_parameters(
@@ -596,9 +596,9 @@ class RefclaAdapter:
 
     # ------------------------------------------------------------------ end to end
     def end_to_end(self, config: dict, histogram_edges: Any) -> dict:
-        """A whole training run through ``refcla.train`` (refcla's own regression only).
+        """A whole training run through ``refcla.run.train`` (refcla's own regression only).
 
-        ``config`` holds ``refcla.train.TrainConfig`` fields. Returns the
+        ``config`` holds ``refcla.run.train.TrainConfig`` fields. Returns the
         ``episode_returns`` and ``episode_lengths`` of the training episodes, ``updates``,
         the ``lifetime_histogram`` (counts of overwritten experiences' lifetimes per
         ``[edges[k], edges[k+1])``, the last bin open) and ``weights_sha256``, the sha256 of
@@ -607,7 +607,7 @@ class RefclaAdapter:
         """
         import hashlib
 
-        from refcla.train import TrainConfig, Trainer
+        from refcla.run.train import TrainConfig, Trainer
 
         fields = {k: (tuple(int(h) for h in v) if k == "hidden" else v) for k, v in config.items()}
         fields = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in fields.items()}

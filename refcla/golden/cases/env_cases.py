@@ -175,7 +175,7 @@ def build_end_to_end() -> CaseFile:
             "on the BLAS and CPU, so a port is not expected to reproduce it and "
             "'refcla golden check' skips it. A 3,000-step per+cla run on inverted_pendulum "
             "(N = 1000, K = 64, warm-up 1000, the paper's hyper-parameters) through "
-            "refcla.train.TrainConfig and Trainer: episode returns and lengths, the number "
+            "refcla.run.train.TrainConfig and Trainer: episode returns and lengths, the number "
             "of updates, the histogram of lifetimes of overwritten experiences and the "
             "sha256 of the final parameters. Regenerate after a deliberate change of the "
             "training numerics."

@@ -1,6 +1,6 @@
 """Makes the suite work when collected by path: the plugin's hooks and fixture."""
 
-from refcla.conformance.plugin import (
+from refcla.golden.conformance.plugin import (
     adapter,
     pytest_addoption,
     pytest_configure,

@@ -19,7 +19,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from refcla.conformance._support import absent, allowed, call, capabilities, floats, ints
+from refcla.golden.conformance._support import absent, allowed, call, capabilities, floats, ints
 
 EPS = 1e-6
 

@@ -18,7 +18,7 @@ import numpy as np
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from refcla.conformance._support import absent, call, floats, ints
+from refcla.golden.conformance._support import absent, call, floats, ints
 
 
 def _eq9_segment(i: int, n: int, S: int, C: float) -> tuple[int, float]:  # noqa: N803

@@ -1,0 +1,27 @@
+"""The agent layer: DDPG (Eqs. (3)–(5)) with hand-written networks and its exploration.
+
+``refcla.agent.nn`` (the MLP, its backprop, Adamax and Adam), ``refcla.agent.ddpg``
+(actor, critic, targets, TD errors, one update) and ``refcla.agent.noise`` (the
+Ornstein–Uhlenbeck process). The layer knows nothing about buffers or environments: an
+update takes a batch of arrays and returns the TD errors.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_PUBLIC = {
+    "MLP": "nn",
+    "Adamax": "nn",
+    "Adam": "nn",
+    "DDPG": "ddpg",
+    "OrnsteinUhlenbeck": "noise",
+}
+
+__all__ = sorted(_PUBLIC)
+
+
+def __getattr__(name: str) -> object:
+    if name in _PUBLIC:
+        return getattr(importlib.import_module(f"refcla.agent.{_PUBLIC[name]}"), name)
+    raise AttributeError(f"module 'refcla.agent' has no attribute {name!r}")
