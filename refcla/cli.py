@@ -6,7 +6,7 @@ never load NumPy, Numba or MuJoCo.
 
 Every failure is one line on stderr, ``refcla <command>: error: <message>``, naming the
 argument or the file, and the exit code says what kind of failure it was (``EXIT_CODES``,
-decision C9).
+decision CK9).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ TASKS = ("inverted_pendulum", "inverted_double_pendulum")
 ALL_TASKS = TASKS + ("cartpole:balance", "cartpole:balance_sparse", "cartpole:two_poles")
 SCHEMES = ("uniform", "per", "per+cla", "per+smallest")
 
-#: Exit codes of every ``refcla`` command (decision C9).
+#: Exit codes of every ``refcla`` command (decision CK9).
 EXIT_CODES = {
     0: "success",
     1: "a check or test failed (golden verify/check, conformance), or an internal error",
@@ -36,7 +36,7 @@ EXIT_CODES = {
 _EPILOG = "exit codes:\n" + "\n".join(f"  {code:<4} {text}" for code, text in EXIT_CODES.items())
 
 #: The train flags that define a run's identity: with --resume they must match the
-#: checkpoint (only --steps may change; decision C3).
+#: checkpoint (only --steps may change; decision CK3).
 #: Commands whose BLAS work runs on one thread (decision T11); a training run sets its own.
 _ONE_BLAS_THREAD = ("golden", "conformance")
 _IDENTITY_FLAGS = ("task", "scheme", "capacity", "seed", "phi", "dtype", "threads")
@@ -125,7 +125,7 @@ def _check_out(out: Path, *, allow_existing: bool, overwrite: bool) -> list[Path
     A folder that does not exist yet must be creatable (its nearest existing ancestor a
     writable folder). An existing folder must be writable and empty, unless
     ``allow_existing`` (resuming into the checkpoint's own folder) or ``overwrite``
-    (then it may hold only refcla's own run files, which are returned; decision C4).
+    (then it may hold only refcla's own run files, which are returned; decision CK4).
     """
     from refcla.run.train import RUN_FILES
 

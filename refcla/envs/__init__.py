@@ -23,32 +23,37 @@ terminations and reset noise::
 
 Module map: ``models`` (MJCF text), ``task`` (shared task machinery, reset noise as an
 input), ``inverted_pendulum`` and ``inverted_double_pendulum`` (the two MDPs),
-``environment`` (episodes, step limit, the lean step), ``registry`` (names and loader),
+``environment`` (episodes, step limit, the lean step), ``tasks`` (the table of task facts,
+no MuJoCo), ``registry`` (the loader),
 ``gymnasium_adapter``.
 """
 
-from refcla.envs.environment import FLAT_KEY, Environment, PendulumEnvironment, flat_obs
-from refcla.envs.gymnasium_adapter import GymnasiumAdapter
-from refcla.envs.inverted_double_pendulum import InvertedDoublePendulum
-from refcla.envs.inverted_pendulum import InvertedPendulum
-from refcla.envs.registry import TASK_NAMES, TASKS, TaskInfo, load
-from refcla.envs.task import PendulumTask
+from __future__ import annotations
 
-#: Alias of :func:`flat_obs` (the name the training loop imports).
-flat_observation = flat_obs
+import importlib
 
-__all__ = [
-    "load",
-    "TASKS",
-    "TASK_NAMES",
-    "TaskInfo",
-    "flat_obs",
-    "flat_observation",
-    "FLAT_KEY",
-    "GymnasiumAdapter",
-    "Environment",
-    "PendulumEnvironment",
-    "PendulumTask",
-    "InvertedPendulum",
-    "InvertedDoublePendulum",
-]
+from refcla.envs.tasks import TASK_NAMES, TASKS, TaskInfo
+
+#: public name -> module; loaded on first use, so that the task table (``TASKS``) is
+#: readable without MuJoCo.
+_LAZY = {
+    "load": "registry",
+    "flat_obs": "environment",
+    "flat_observation": "environment",
+    "FLAT_KEY": "environment",
+    "Environment": "environment",
+    "PendulumEnvironment": "environment",
+    "GymnasiumAdapter": "gymnasium_adapter",
+    "InvertedDoublePendulum": "inverted_double_pendulum",
+    "InvertedPendulum": "inverted_pendulum",
+    "PendulumTask": "task",
+}
+
+__all__ = ["TASKS", "TASK_NAMES", "TaskInfo", *_LAZY]
+
+
+def __getattr__(name: str) -> object:
+    if name in _LAZY:
+        module = importlib.import_module(f"refcla.envs.{_LAZY[name]}")
+        return getattr(module, "flat_obs" if name == "flat_observation" else name)
+    raise AttributeError(f"module 'refcla.envs' has no attribute {name!r}")

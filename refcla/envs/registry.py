@@ -1,19 +1,8 @@
-"""Task names, their static facts (``TASKS``) and the loader ``load(name, seed, **options)``.
+"""Task names and the loader ``load(name, seed, **options)``.
 
-``TASKS[name]`` is a frozen :class:`TaskInfo` that training and memory accounting can
-read without building an environment: observation and action sizes, the action bound,
-the step limit and the paper's "solved" threshold (Sec. III-A: an average return of
-950 (IP) or 9100 (IDP) over 100 consecutive episodes).
-
-=============================  =======  =======  =====  =========  =====  ===========
-name                           obs_dim  act_dim  bound  solved at  steps  control dt
-=============================  =======  =======  =====  =========  =====  ===========
-``inverted_pendulum``          4        1        3      950        1000   2 x 0.02 s
-``inverted_double_pendulum``   11       1        1      9100       1000   5 x 0.01 s
-``cartpole:balance``           5        1        1      --         1000   0.01 s
-``cartpole:balance_sparse``    5        1        1      --         1000   0.01 s
-``cartpole:two_poles``         8        1        1      --         1000   0.01 s
-=============================  =======  =======  =====  =========  =====  ===========
+The static facts of every task (``TASKS``, :class:`TaskInfo`: sizes, bound, step limit,
+the paper's "solved" threshold, default buffer size) live in :mod:`refcla.envs.tasks`,
+which needs no MuJoCo; this module builds the environments from them.
 
 The three ``cartpole:*`` names are dm_control's own suite tasks, unchanged (their
 physics, reward and reset noise are dm_control's), behind the same loader and the same
@@ -23,7 +12,6 @@ action checks. ``two_poles`` is, as in dm_control, a swing-up task.
 from __future__ import annotations
 
 import dataclasses
-import types
 from typing import Any
 
 import numpy as np
@@ -32,80 +20,10 @@ from refcla.envs.environment import Environment, PendulumEnvironment, _check_int
 from refcla.envs.inverted_double_pendulum import InvertedDoublePendulum
 from refcla.envs.inverted_pendulum import InvertedPendulum
 from refcla.envs.models import make_physics
+from refcla.envs.tasks import TASK_NAMES, TASKS, TaskInfo
 
 __all__ = ["TaskInfo", "TASKS", "TASK_NAMES", "load"]
 
-
-@dataclasses.dataclass(frozen=True)
-class TaskInfo:
-    """Static facts of one task (for its default options)."""
-
-    name: str
-    """The name accepted by :func:`load`."""
-    obs_dim: int
-    """Length of the flat observation."""
-    act_dim: int
-    """Length of the action vector."""
-    action_bound: float
-    """Actions lie in ``[-action_bound, action_bound]`` (MuJoCo clamps beyond)."""
-    solved_threshold: float | None
-    """100-episode average return that counts as solved (None: no published value)."""
-    max_steps: int
-    """Steps per episode (time limit)."""
-    frame_skip: int
-    """Physics steps per control step."""
-    timestep: float
-    """Physics time step in seconds."""
-    source: str
-    """Where the task comes from."""
-
-    @property
-    def control_timestep(self) -> float:
-        """Seconds per control step, ``frame_skip * timestep``."""
-        return self.frame_skip * self.timestep
-
-
-_GYM = "Gym/Gymnasium MuJoCo {} (v2-v5), rewritten for dm_control"
-_SUITE = "dm_control suite cartpole.{} (unchanged)"
-
-TASKS: types.MappingProxyType[str, TaskInfo] = types.MappingProxyType(
-    {
-        "inverted_pendulum": TaskInfo(
-            "inverted_pendulum", 4, 1, 3.0, 950.0, 1000, 2, 0.02, _GYM.format("InvertedPendulum")
-        ),
-        "inverted_double_pendulum": TaskInfo(
-            "inverted_double_pendulum",
-            11,
-            1,
-            1.0,
-            9100.0,
-            1000,
-            5,
-            0.01,
-            _GYM.format("InvertedDoublePendulum"),
-        ),
-        "cartpole:balance": TaskInfo(
-            "cartpole:balance", 5, 1, 1.0, None, 1000, 1, 0.01, _SUITE.format("balance")
-        ),
-        "cartpole:balance_sparse": TaskInfo(
-            "cartpole:balance_sparse",
-            5,
-            1,
-            1.0,
-            None,
-            1000,
-            1,
-            0.01,
-            _SUITE.format("balance_sparse"),
-        ),
-        "cartpole:two_poles": TaskInfo(
-            "cartpole:two_poles", 8, 1, 1.0, None, 1000, 1, 0.01, _SUITE.format("two_poles")
-        ),
-    }
-)
-
-#: All task names, in the order of the table above.
-TASK_NAMES: tuple[str, ...] = tuple(TASKS)
 
 _PENDULUM_TASKS = {
     "inverted_pendulum": InvertedPendulum,

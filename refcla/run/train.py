@@ -155,7 +155,7 @@ class TrainConfig:
         ``hidden`` is a non-empty tuple or list of ints >= 1), ``ValueError`` for a value
         outside its range or an impossible combination (``batch_size`` larger than the
         buffer: no mini-batch could ever be drawn; ``action_layer`` beyond the hidden
-        layers). Each message names the field and the allowed range (decision C5).
+        layers). Each message names the field and the allowed range (decision CK5).
         """
         from refcla import envs
         from refcla.replay.schemes import SCHEMES
@@ -223,7 +223,7 @@ class TrainConfig:
 
         A run whose ``steps`` end before the first update (``warmup`` or ``batch_size``
         too large) is allowed, e.g. as a random-policy baseline, and noted here
-        (decision C6); so is a thread count whose bits depend on the machine (T11).
+        (decision CK6); so is a thread count whose bits depend on the machine (T11).
         ``config.json`` carries these notes under ``"notes"``, which :meth:`from_dict`
         ignores: they are derived from the fields.
         """
@@ -281,7 +281,7 @@ class TrainConfig:
         from its default: the sha256 of the sorted JSON of those fields. Two configs that
         differ in anything but ``steps`` therefore never share a folder; ``steps`` is left
         out because a longer run of the same config extends it (``--resume --steps``;
-        decision C3).
+        decision CK3).
         """
         base = f"{self.task}-{self.scheme}-N{self.resolved_capacity()}-seed{self.seed}"
         defaults = TrainConfig().to_dict()
@@ -364,7 +364,7 @@ DEFAULT_CAPACITY = {"inverted_pendulum": 1_000, "inverted_double_pendulum": 669}
 EVAL_TARGET = {"inverted_pendulum": 1000.0, "inverted_double_pendulum": 9100.0}
 
 
-#: Files a run writes into its folder (``--overwrite`` removes exactly these; decision C4).
+#: Files a run writes into its folder (``--overwrite`` removes exactly these; decision CK4).
 RUN_FILES = (
     "config.json",
     "episodes.csv",
@@ -420,7 +420,7 @@ def _available_memory() -> int | None:
 def check_memory(config: TrainConfig) -> None:
     """Raise ``ValueError`` naming ``capacity`` when the buffer cannot fit in memory.
 
-    Compares :func:`replay_bytes` with the memory available now (decision C8); the check
+    Compares :func:`replay_bytes` with the memory available now (decision CK8); the check
     is skipped where that cannot be read.
     """
     need = replay_bytes(config)
@@ -506,7 +506,7 @@ def _refuse_constant(name: str) -> object:
 
 
 def save_checkpoint(path: str | os.PathLike, payload: dict) -> None:
-    """Write ``payload`` atomically (temp file, fsync, rename) without pickle (decision C1).
+    """Write ``payload`` atomically (temp file, fsync, rename) without pickle (decision CK1).
 
     ``payload`` is a dict of plain JSON values (dict, list, str, int, float, bool, None)
     and NumPy arrays, nested freely. The file is the line ``REFCLA-CHECKPOINT-2``, the
@@ -969,7 +969,7 @@ class Trainer:
     def state(self) -> dict:
         """Everything needed to continue bit for bit (taken at an episode boundary).
 
-        Plain JSON values and NumPy arrays only (decision C1): the config, the counters,
+        Plain JSON values and NumPy arrays only (decision CK1): the config, the counters,
         the logs, the agent's, buffer's, noise's and β schedule's ``state_dict``, the
         ``bit_generator.state`` of every Generator and the environments' random states.
         """
