@@ -14,7 +14,9 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 import refcla.agent.ddpg as ddpg_mod
-import refcla.agent.nn as nn_mod
+import refcla.agent.mlp as mlp_mod
+import refcla.agent.nn_kernels as kernels_mod
+import refcla.agent.optim as optim_mod
 from refcla.agent.ddpg import DDPG, NonFiniteError
 from refcla.agent.nn import MLP
 
@@ -585,7 +587,7 @@ class SpiedUfunc:
 
 
 class DtypeSpy:
-    """Stands in for ``numpy`` inside refcla.agent.nn and refcla.agent.ddpg: every float array
+    """Stands in for ``numpy`` inside refcla.agent.mlp, .optim and .ddpg: every float array
     or float scalar passed to or returned by a numpy function must have ``dtype``."""
 
     def __init__(self, module, dtype):
@@ -648,14 +650,15 @@ def test_float32_agent_has_no_float64_intermediate(monkeypatch, mode, action_lay
     w = rng.uniform(0.1, 1, 16).astype(np.float32)
     spy = DtypeSpy(np, f32)
     kernels = []
-    monkeypatch.setattr(nn_mod, "np", spy)
-    monkeypatch.setattr(ddpg_mod, "np", spy)
-    for name in dir(nn_mod):
+    modules = (mlp_mod, optim_mod, ddpg_mod)
+    for mod in modules:
+        monkeypatch.setattr(mod, "np", spy)
+    for name in dir(kernels_mod):
         if name.startswith("nn_"):
-            wrapped = spy_kernel(getattr(nn_mod, name), f32, kernels)
-            monkeypatch.setattr(nn_mod, name, wrapped)
-            if hasattr(ddpg_mod, name):
-                monkeypatch.setattr(ddpg_mod, name, wrapped)
+            wrapped = spy_kernel(getattr(kernels_mod, name), f32, kernels)
+            for mod in modules:
+                if hasattr(mod, name):
+                    monkeypatch.setattr(mod, name, wrapped)
     td = agent.update(b, w)
     td2 = agent.td_errors(b.obs, b.act, b.rew, b.next_obs, b.done)
     a = agent.act(b.obs[0])
@@ -723,7 +726,7 @@ def test_update_does_exactly_the_needed_products(monkeypatch, mode, act_dim):
 
             return matmul
 
-    monkeypatch.setattr(nn_mod, "np", Proxy())
+    monkeypatch.setattr(mlp_mod, "np", Proxy())
     monkeypatch.setattr(ddpg_mod, "np", Proxy())
     agent.update(b, np.ones(6))
     monkeypatch.undo()

@@ -1,4 +1,4 @@
-"""The element-wise kernels of ``refcla.agent.nn``: compiled == uncompiled, and their semantics.
+"""The element-wise kernels of ``refcla.agent.nn_kernels``: compiled == uncompiled, and their semantics.
 
 Every kernel runs compiled and through ``py_func`` on the same Hypothesis-drawn inputs, in
 float64 and float32, and the two results must be bit-identical. Each is also compared with a
@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from refcla.agent.nn import (
+from refcla.agent.nn_kernels import (
     nn_adam_step,
     nn_adamax_step,
     nn_all_finite,

@@ -68,22 +68,17 @@ weight decay (original DDPG: :math:`10^{-2}`) is not stated by the paper and def
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from refcla.agent.nn import (
-    _BIG,
-    MLP,
-    Adam,
-    Adamax,
-    Tape,
-    _as_dtype,
-    _check_rng,
-    _positive_int,
-    nn_all_finite,
-)
+from refcla.agent.config import AgentConfig
+from refcla.agent.mlp import MLP, Tape
+from refcla.agent.nn_kernels import FINITE_MAX, as_dtype, nn_all_finite
+from refcla.agent.optim import Adam, Adamax
+from refcla.checks import check_int, check_rng
 
 __all__ = ["DDPG", "NonFiniteError", "STATE_FORMAT"]
 
@@ -91,7 +86,25 @@ STATE_FORMAT = "refcla.agent.ddpg/1"
 """Format tag stored in :meth:`DDPG.state_dict`."""
 
 _OPTIMIZERS = {"adamax": Adamax, "adam": Adam}
-_CRITIC_FOR_ACTOR = ("updated", "pre_update")
+#: The keys of ``config/...`` in :meth:`DDPG.state_dict`, in their stored order.
+_STATE_CONFIG = (
+    "obs_dim",
+    "act_dim",
+    "hidden",
+    "action_bound",
+    "actor_lr",
+    "critic_lr",
+    "gamma",
+    "tau",
+    "critic_weight_decay",
+    "action_layer",
+    "optimizer",
+    "critic_for_actor",
+    "beta1",
+    "beta2",
+    "eps",
+    "dtype",
+)
 
 
 class NonFiniteError(FloatingPointError):
@@ -141,32 +154,23 @@ class DDPG:
         ``[-bound, bound]``.
     rng
         ``numpy.random.Generator`` for the initial weights (used only at construction).
-    hidden
-        Hidden widths of both networks (default ``(400, 300)``, Sec. III-A).
-    actor_lr, critic_lr
-        Learning rates (defaults ``1e-4`` and ``1e-3``, Sec. III-A).
-    gamma
-        Discount factor in ``[0, 1]`` (default 0.99).
-    tau
-        Soft target update rate in ``(0, 1]`` (default ``1e-2``, Sec. III-A).
-    critic_weight_decay
-        L2 decay of the critic's weights (not biases); default 0.
-    action_layer
-        Layer whose input the action joins in the critic: 1 (default) = concatenated to the
-        first hidden layer's output, 0 = concatenated to the observation.
-    optimizer
-        ``"adamax"`` (default, the paper's) or ``"adam"``.
-    critic_for_actor
-        ``"updated"`` (default): the actor step uses the critic after this update's critic
-        step; ``"pre_update"``: the critic before it.
+    config
+        The :class:`~refcla.agent.config.AgentConfig` (hidden widths, action layer, learning
+        rates, γ, τ, critic weight decay, optimiser, critic for the actor step), whose
+        defaults are the paper's (Sec. III-A). Its fields may instead be given as keywords,
+        ``DDPG(..., hidden=(64, 64))`` meaning ``DDPG(..., AgentConfig(hidden=(64, 64)))``
+        (not both); they are checked by ``AgentConfig``.
+    dtype
+        ``float64`` (default) or ``float32`` for all parameters and arithmetic.
     beta1, beta2, eps
         Optimiser constants (see :class:`refcla.agent.nn.Adamax`).
     hidden_init, final_init
         Initialisation half-widths (see :class:`refcla.agent.nn.MLP`).
     td_chunk
         Rows per block in :meth:`td_errors` (bounds its memory; default 1024).
-    dtype
-        ``float64`` (default) or ``float32`` for all parameters and arithmetic.
+
+    The last three groups are technical options, not training settings: they stay keywords
+    and are not part of ``AgentConfig`` (decision AL1).
     """
 
     def __init__(
@@ -175,44 +179,20 @@ class DDPG:
         act_dim: int,
         action_bound: float | Sequence[float] | np.ndarray,
         rng: np.random.Generator,
+        config: AgentConfig | None = None,
         *,
-        hidden: Sequence[int] = (400, 300),
-        actor_lr: float = 1e-4,
-        critic_lr: float = 1e-3,
-        gamma: float = 0.99,
-        tau: float = 1e-2,
-        critic_weight_decay: float = 0.0,
-        action_layer: int = 1,
-        optimizer: str = "adamax",
-        critic_for_actor: str = "updated",
+        dtype: type | np.dtype = np.float64,
         beta1: float = 0.9,
         beta2: float = 0.999,
         eps: float = 1e-8,
         hidden_init: float | str = "fan_in",
         final_init: float | str = 3e-3,
         td_chunk: int = 1024,
-        dtype: type | np.dtype = np.float64,
+        **options: Any,
     ) -> None:
-        _check_rng(rng)
-        self._configure(
-            obs_dim,
-            act_dim,
-            action_bound,
-            hidden=hidden,
-            actor_lr=actor_lr,
-            critic_lr=critic_lr,
-            gamma=gamma,
-            tau=tau,
-            critic_weight_decay=critic_weight_decay,
-            action_layer=action_layer,
-            optimizer=optimizer,
-            critic_for_actor=critic_for_actor,
-            beta1=beta1,
-            beta2=beta2,
-            eps=eps,
-            td_chunk=td_chunk,
-            dtype=dtype,
-        )
+        check_rng(rng)
+        config = _agent_config(config, options)
+        self._build(obs_dim, act_dim, action_bound, config, dtype, (beta1, beta2, eps), td_chunk)
         # Alg. 1 l. 1: random initial weights; Alg. 1 l. 2: targets equal to the networks.
         self._actor.initialize(rng, hidden_init=hidden_init, final_init=final_init)
         self._critic.initialize(rng, hidden_init=hidden_init, final_init=final_init)
@@ -234,16 +214,16 @@ class DDPG:
     ) -> DDPG:
         """Build an agent from explicit flat parameter vectors (no rng), e.g. for golden
         cases. Targets default to copies of the networks; ``options`` are those of the
-        constructor except ``hidden_init``/``final_init``. The dtype is taken from ``actor``
-        unless given."""
+        constructor (``config`` or its keywords, ``dtype``, ``beta1``, ...) except
+        ``hidden_init``/``final_init``. The dtype is taken from ``actor`` unless given."""
         for bad in ("hidden_init", "final_init", "rng"):
             if bad in options:
                 raise TypeError(f"from_parameters() does not take {bad!r}")
         if not isinstance(actor, np.ndarray) or not isinstance(critic, np.ndarray):
             raise TypeError("actor and critic must be numpy arrays")
         options.setdefault("dtype", actor.dtype)
-        agent = cls.__new__(cls)
-        agent._configure(obs_dim, act_dim, action_bound, **options)
+        # The constructor's initial draws (from a throwaway generator) are all overwritten.
+        agent = cls(obs_dim, act_dim, action_bound, np.random.default_rng(0), **options)
         agent.set_parameters(
             actor=actor,
             critic=critic,
@@ -252,118 +232,58 @@ class DDPG:
         )
         return agent
 
-    def _configure(
+    def _build(
         self,
         obs_dim: int,
         act_dim: int,
         action_bound: Any,
-        *,
-        hidden: Sequence[int] = (400, 300),
-        actor_lr: float = 1e-4,
-        critic_lr: float = 1e-3,
-        gamma: float = 0.99,
-        tau: float = 1e-2,
-        critic_weight_decay: float = 0.0,
-        action_layer: int = 1,
-        optimizer: str = "adamax",
-        critic_for_actor: str = "updated",
-        beta1: float = 0.9,
-        beta2: float = 0.999,
-        eps: float = 1e-8,
-        td_chunk: int = 1024,
-        dtype: type | np.dtype = np.float64,
+        config: AgentConfig,
+        dtype: Any,
+        betas_eps: tuple[float, float, float],
+        td_chunk: int,
     ) -> None:
-        dt = _as_dtype(dtype)
-        obs_dim = _positive_int(obs_dim, "obs_dim")
-        act_dim = _positive_int(act_dim, "act_dim")
-        if isinstance(hidden, str | bytes) or not isinstance(hidden, Sequence) or not hidden:
-            raise TypeError("hidden must be a non-empty sequence of ints")
-        hidden = tuple(_positive_int(h, "hidden[i]") for h in hidden)
-        bound = np.asarray(action_bound, dtype=np.float64)
-        if bound.ndim == 0:
-            bound = np.full(act_dim, float(bound))
-        if bound.shape != (act_dim,) or not np.all(np.isfinite(bound)) or np.any(bound <= 0):
-            raise ValueError(
-                f"action_bound must be a positive finite scalar or {act_dim} values, "
-                f"got {action_bound!r}"
-            )
-        for name, value, lo, hi, lo_open in (
-            ("gamma", gamma, 0.0, 1.0, False),
-            ("tau", tau, 0.0, 1.0, True),
-        ):
-            ok = isinstance(value, int | float | np.floating) and (
-                (lo < value if lo_open else lo <= value) and value <= hi
-            )
-            if not ok:
-                interval = f"{'(' if lo_open else '['}{lo}, {hi}]"
-                raise ValueError(f"{name} must be a float in {interval}, got {value!r}")
-        action_layer = _positive_int(action_layer, "action_layer", minimum=0)
-        if action_layer > len(hidden):
-            raise ValueError(f"action_layer must be in [0, {len(hidden)}], got {action_layer}")
-        if optimizer not in _OPTIMIZERS:
-            raise ValueError(f"optimizer must be one of {tuple(_OPTIMIZERS)}, got {optimizer!r}")
-        if critic_for_actor not in _CRITIC_FOR_ACTOR:
-            raise ValueError(
-                f"critic_for_actor must be one of {_CRITIC_FOR_ACTOR}, got {critic_for_actor!r}"
-            )
-        td_chunk = _positive_int(td_chunk, "td_chunk")
-
-        actor_sizes = (obs_dim, *hidden, act_dim)
-        actor_acts = ("relu",) * len(hidden) + ("tanh",)
-        critic_sizes = (obs_dim, *hidden, 1)
-        critic_acts = ("relu",) * len(hidden) + ("identity",)
-        zeros = dict(dtype=dt)
-        self._actor = MLP.from_params(actor_sizes, actor_acts, _zeros(actor_sizes, 0, 0, **zeros))
-        self._actor_target = MLP.from_params(
-            actor_sizes, actor_acts, _zeros(actor_sizes, 0, 0, **zeros)
+        """Networks (zero parameters), optimisers and scratch state from checked options."""
+        dt = as_dtype(dtype)
+        obs_dim = check_int(obs_dim, "obs_dim", 1)
+        act_dim = check_int(act_dim, "act_dim", 1)
+        bound = _action_bound(action_bound, act_dim)
+        beta1, beta2, eps = betas_eps
+        self._td_chunk = check_int(td_chunk, "td_chunk", 1)
+        hidden = tuple(int(h) for h in config.hidden)
+        self._actor, self._actor_target, self._critic, self._critic_target = _networks(
+            obs_dim, act_dim, hidden, config.action_layer, dt
         )
-        side = dict(side_dim=act_dim, side_layer=action_layer)
-        self._critic = MLP.from_params(
-            critic_sizes, critic_acts, _zeros(critic_sizes, act_dim, action_layer, **zeros), **side
-        )
-        self._critic_target = MLP.from_params(
-            critic_sizes, critic_acts, _zeros(critic_sizes, act_dim, action_layer, **zeros), **side
-        )
-        opt = _OPTIMIZERS[optimizer]
+        opt = _OPTIMIZERS[config.optimizer]
         common = dict(beta1=beta1, beta2=beta2, eps=eps, dtype=dt)
-        self._actor_opt = opt(self._actor.n_params, actor_lr, **common)
+        self._actor_opt = opt(self._actor.n_params, config.actor_lr, **common)
+        wd = config.critic_weight_decay
         self._critic_opt = opt(
             self._critic.n_params,
-            critic_lr,
-            weight_decay=critic_weight_decay,
-            decay_mask=self._critic.weight_mask() if critic_weight_decay else None,
+            config.critic_lr,
+            weight_decay=wd,
+            decay_mask=self._critic.weight_mask() if wd else None,
             **common,
         )
+        self._agent_config = config
         self._dtype = dt
-        self._big = _BIG[dt]
+        self._big = FINITE_MAX[dt]
         self._obs_dim = obs_dim
         self._act_dim = act_dim
-        self._hidden = hidden
         self._bound = bound.astype(dt)
-        self._gamma = float(gamma)
-        self._tau = float(tau)
-        self._action_layer = action_layer
-        self._optimizer = optimizer
-        self._critic_for_actor = critic_for_actor
-        self._td_chunk = td_chunk
+        self._gamma = float(config.gamma)
+        self._tau = float(config.tau)
+        self._critic_for_actor = config.critic_for_actor
         self._config = {
             "obs_dim": obs_dim,
             "act_dim": act_dim,
-            "hidden": hidden,
-            "action_bound": tuple(float(b) for b in bound.astype(dt)),
-            "actor_lr": float(actor_lr),
-            "critic_lr": float(critic_lr),
-            "gamma": self._gamma,
-            "tau": self._tau,
-            "critic_weight_decay": float(critic_weight_decay),
-            "action_layer": action_layer,
-            "optimizer": optimizer,
-            "critic_for_actor": critic_for_actor,
+            "action_bound": tuple(float(b) for b in self._bound),
+            **_plain(config),
             "beta1": float(beta1),
             "beta2": float(beta2),
             "eps": float(eps),
             "dtype": dt.name,
         }
+        self._config = {key: self._config[key] for key in _STATE_CONFIG}
         self.updates = 0
         self.last_critic_loss = float("nan")
         self.last_actor_loss = float("nan")
@@ -395,8 +315,14 @@ class DDPG:
 
     @property
     def config(self) -> dict[str, Any]:
-        """The hyper-parameters, as plain Python values."""
+        """Everything the state dict records about the agent's set-up (the ``AgentConfig``
+        options, the shapes, the optimiser constants and the dtype), as plain Python values."""
         return dict(self._config)
+
+    @property
+    def agent_config(self) -> AgentConfig:
+        """The :class:`~refcla.agent.config.AgentConfig` the agent was built with."""
+        return self._agent_config
 
     @property
     def actor(self) -> MLP:
@@ -476,7 +402,7 @@ class DDPG:
         n = o.shape[0]
         if self._act_tape is None or self._act_tape.capacity < n:
             self._act_tape = self._actor.tape(n)
-        y = self._actor._forward(o, None, self._act_tape)
+        y = self._actor.forward_unchecked(o, None, self._act_tape)
         out = np.multiply(y, self._bound)
         return out[0] if single else out
 
@@ -496,13 +422,15 @@ class DDPG:
         n = obs.shape[0]
         a2 = buf.next_act[:n]  # mu'(s'), scaled to the bound
         np.multiply(
-            self._actor_target._forward(next_obs, None, buf.target_actor), self._bound, out=a2
+            self._actor_target.forward_unchecked(next_obs, None, buf.target_actor),
+            self._bound,
+            out=a2,
         )
-        q2 = self._critic_target._forward(next_obs, a2, buf.target_critic)
+        q2 = self._critic_target.forward_unchecked(next_obs, a2, buf.target_critic)
         y = buf.y[:n]
         np.multiply(discount, q2[:, 0], out=y)
         np.add(rew, y, out=y)
-        q = self._critic._forward(obs, act, buf.critic, keep_base)
+        q = self._critic.forward_unchecked(obs, act, buf.critic, keep_base)
         td = buf.td[:n]
         np.subtract(y, q[:, 0], out=td)
         return td
@@ -538,7 +466,8 @@ class DDPG:
         :math:`\\delta_i = y_i - Q(s_i, a_i)` before the update, as a new array. Raises
         :class:`NonFiniteError` if a TD error, loss or gradient is not finite, before anything
         changed (except, with ``critic_for_actor="updated"``, a non-finite actor gradient:
-        the critic step is then applied and ``NonFiniteError.partial`` is True). Inputs of
+        the critic step is then applied and ``NonFiniteError.partial`` is True). The returned
+        TD errors are therefore always finite: callers need not check them again. Inputs of
         another dtype are converted to the agent's dtype first.
         """
         for field in ("obs", "act", "rew", "next_obs", "done"):
@@ -578,7 +507,7 @@ class DDPG:
         np.multiply(w, td, out=col)
         self.last_critic_loss = float(np.dot(col, td)) / k
         np.multiply(col, -2.0 / k, out=col)
-        self._critic._backward(buf.critic, gq, True, False, False)
+        self._critic.backward_unchecked(buf.critic, gq, True, False, False)
         return buf.critic.grad
 
     def _actor_gradient(self, buf: _Buffers, obs: np.ndarray, shared: bool) -> np.ndarray:
@@ -588,16 +517,16 @@ class DDPG:
         (and the observation part of the action layer) are reused from the critic step."""
         k = obs.shape[0]
         mu = buf.mu[:k]
-        np.multiply(self._actor._forward(obs, None, buf.actor), self._bound, out=mu)
+        np.multiply(self._actor.forward_unchecked(obs, None, buf.actor), self._bound, out=mu)
         if shared:
-            q = self._critic._forward_side(mu, buf.critic, buf.critic_mu)
+            q = self._critic.forward_side_unchecked(mu, buf.critic, buf.critic_mu)
         else:
-            q = self._critic._forward(obs, mu, buf.critic_mu)
+            q = self._critic.forward_unchecked(obs, mu, buf.critic_mu)
         self.last_actor_loss = -float(np.add.reduce(q[:, 0])) / k
-        self._critic._backward(buf.critic_mu, buf.grad_q_mu[:k], False, False, True)
+        self._critic.backward_unchecked(buf.critic_mu, buf.grad_q_mu[:k], False, False, True)
         g_mu = buf.grad_mu[:k]
         np.multiply(buf.critic_mu.gside[:k], self._bound, out=g_mu)  # d mu / d tanh = bound
-        self._actor._backward(buf.actor, g_mu, True, False, False)
+        self._actor.backward_unchecked(buf.actor, g_mu, True, False, False)
         return buf.actor.grad
 
     def _step(
@@ -629,15 +558,15 @@ class DDPG:
             if not commit:
                 return td
             # Alg. 1 l. 19-20 applied; l. 21-23 fused into the same passes.
-            copt._step(self._critic.params, g_critic, self._critic_target.params, tau)
+            copt.step_unchecked(self._critic.params, g_critic, self._critic_target.params, tau)
         else:
             # Alg. 1 l. 19 (and l. 22) first; the actor step sees the updated critic.
-            copt._step(self._critic.params, g_critic, self._critic_target.params, tau)
+            copt.step_unchecked(self._critic.params, g_critic, self._critic_target.params, tau)
             g_actor = self._actor_gradient(buf, obs, shared=False)
             if not (np.isfinite(self.last_actor_loss) and nn_all_finite(g_actor, self._big)):
                 self._fail("actor gradient", partial=True)
         # Alg. 1 l. 20 applied, with l. 23 (theta^mu, fixing the paper's typo) fused.
-        aopt._step(self._actor.params, g_actor, self._actor_target.params, tau)
+        aopt.step_unchecked(self._actor.params, g_actor, self._actor_target.params, tau)
         self.updates += 1
         return td
 
@@ -712,7 +641,7 @@ class DDPG:
             if not nn_all_finite(self._net(name).params, self._big):
                 raise NonFiniteError(f"{name} parameters", f"non-finite {name} parameters")
         for name, opt in (("actor", self._actor_opt), ("critic", self._critic_opt)):
-            for arr in (opt._s1, opt._s2):
+            for arr in opt.moments:
                 if not nn_all_finite(arr, self._big):
                     what = f"{name} optimiser state"
                     raise NonFiniteError(what, f"non-finite {what}")
@@ -798,6 +727,67 @@ class DDPG:
             f"DDPG(obs_dim={c['obs_dim']}, act_dim={c['act_dim']}, hidden={c['hidden']}, "
             f"optimizer={c['optimizer']!r}, dtype={c['dtype']})"
         )
+
+
+def _agent_config(config: AgentConfig | None, options: dict[str, Any]) -> AgentConfig:
+    """``config``, or an :class:`AgentConfig` built from the keyword ``options``."""
+    if config is None:
+        unknown = sorted(set(options) - set(AgentConfig.field_names()))
+        if unknown:
+            raise TypeError(
+                f"DDPG() got unexpected keyword arguments {unknown}; the AgentConfig options "
+                f"are {list(AgentConfig.field_names())}"
+            )
+        return AgentConfig(**options)
+    if not isinstance(config, AgentConfig):
+        raise TypeError(f"config must be an AgentConfig, got {type(config).__name__}")
+    if options:
+        raise TypeError(f"give the options in config or as keywords, not both: {sorted(options)}")
+    return config
+
+
+def _plain(config: AgentConfig) -> dict[str, Any]:
+    """The options of ``config`` as plain Python values (floats as ``float``, ``hidden`` as
+    a tuple of ``int``), for :attr:`DDPG.config` and the state dict."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(config):
+        v = getattr(config, f.name)
+        out[f.name] = float(v) if f.type == "float" else int(v) if f.type == "int" else v
+    out["hidden"] = tuple(int(h) for h in config.hidden)
+    return out
+
+
+def _action_bound(action_bound: Any, act_dim: int) -> np.ndarray:
+    """The per-dimension bound ā as float64, from a scalar or ``act_dim`` values."""
+    bound = np.asarray(action_bound, dtype=np.float64)
+    if bound.ndim == 0:
+        bound = np.full(act_dim, float(bound))
+    if bound.shape != (act_dim,) or not np.all(np.isfinite(bound)) or np.any(bound <= 0):
+        raise ValueError(
+            f"action_bound must be a positive finite scalar or {act_dim} values, "
+            f"got {action_bound!r}"
+        )
+    return bound
+
+
+def _networks(
+    obs_dim: int, act_dim: int, hidden: tuple[int, ...], action_layer: int, dt: np.dtype
+) -> tuple[MLP, MLP, MLP, MLP]:
+    """Actor, target actor, critic, target critic, with zero parameters."""
+    actor_sizes = (obs_dim, *hidden, act_dim)
+    actor_acts = ("relu",) * len(hidden) + ("tanh",)
+    critic_sizes = (obs_dim, *hidden, 1)
+    critic_acts = ("relu",) * len(hidden) + ("identity",)
+    side = dict(side_dim=act_dim, side_layer=action_layer)
+
+    def actor() -> MLP:
+        return MLP.from_params(actor_sizes, actor_acts, _zeros(actor_sizes, 0, 0, dt))
+
+    def critic() -> MLP:
+        zeros = _zeros(critic_sizes, act_dim, action_layer, dt)
+        return MLP.from_params(critic_sizes, critic_acts, zeros, **side)
+
+    return actor(), actor(), critic(), critic()
 
 
 def _zeros(sizes: tuple[int, ...], side_dim: int, side_layer: int, dtype: np.dtype) -> np.ndarray:

@@ -49,7 +49,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import refcla.agent.ddpg as ddpg_mod  # noqa: E402
-import refcla.agent.nn as nn_mod  # noqa: E402
+import refcla.agent.mlp as mlp_mod  # noqa: E402
 from refcla.agent.ddpg import DDPG  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -99,12 +99,12 @@ def record_products(agent, batch, weights):
         def __getattr__(self, name):
             return spy if name == "matmul" else getattr(np, name)
 
-    saved = nn_mod.np, ddpg_mod.np
-    nn_mod.np = ddpg_mod.np = Proxy()
+    saved = mlp_mod.np, ddpg_mod.np
+    mlp_mod.np = ddpg_mod.np = Proxy()
     try:
         agent.update(batch, weights)
     finally:
-        nn_mod.np, ddpg_mod.np = saved
+        mlp_mod.np, ddpg_mod.np = saved
     return seen
 
 
