@@ -17,6 +17,7 @@ import refcla.agent.ddpg as ddpg_mod
 import refcla.agent.mlp as mlp_mod
 import refcla.agent.nn_kernels as kernels_mod
 import refcla.agent.optim as optim_mod
+from refcla.agent.config import AgentConfig
 from refcla.agent.ddpg import DDPG, NonFiniteError
 from refcla.agent.nn import MLP
 
@@ -532,18 +533,51 @@ def test_constructor_validation():
         DDPG(3, 1, 1.0, 42)
     with pytest.raises(ValueError, match="action_bound"):
         DDPG(3, 2, [1.0, -1.0], rng)
-    with pytest.raises(ValueError, match="action_layer"):
+    with pytest.raises(ValueError, match=r"action_layer must be an int in \[0, 2\]"):
         DDPG(3, 1, 1.0, rng, hidden=(4, 3), action_layer=3)
-    with pytest.raises(ValueError, match="optimizer"):
+    with pytest.raises(ValueError, match="optimizer must be one of"):
         DDPG(3, 1, 1.0, rng, optimizer="sgd")
-    with pytest.raises(ValueError, match="critic_for_actor"):
+    with pytest.raises(ValueError, match="critic_for_actor must be one of"):
         DDPG(3, 1, 1.0, rng, critic_for_actor="later")
-    with pytest.raises(ValueError, match="tau"):
+    with pytest.raises(ValueError, match=r"tau must be a finite real number in \(0, 1\]"):
         DDPG(3, 1, 1.0, rng, tau=0.0)
-    with pytest.raises(ValueError, match="gamma"):
+    with pytest.raises(ValueError, match=r"gamma must be a finite real number in \[0, 1\]"):
         DDPG(3, 1, 1.0, rng, gamma=1.5)
-    with pytest.raises(ValueError, match="obs_dim"):
+    with pytest.raises(ValueError, match="obs_dim must be an int >= 1"):
         DDPG(0, 1, 1.0, rng)
+    with pytest.raises(ValueError, match="td_chunk must be an int >= 1"):
+        DDPG(3, 1, 1.0, rng, td_chunk=0)
+
+
+def test_config_and_keywords_build_the_same_agent():
+    config = AgentConfig(hidden=(5, 4), tau=0.5, optimizer="adam", critic_weight_decay=1e-2)
+    a = DDPG(3, 2, 1.5, np.random.default_rng(4), config)
+    b = DDPG(
+        3,
+        2,
+        1.5,
+        np.random.default_rng(4),
+        hidden=[5, 4],
+        tau=0.5,
+        optimizer="adam",
+        critic_weight_decay=1e-2,
+    )
+    assert a.agent_config == b.agent_config == config
+    assert a.config == b.config and a.config["hidden"] == (5, 4)
+    for name, p in a.get_parameters().items():
+        np.testing.assert_array_equal(p, b.get_parameters()[name])
+    assert DDPG(3, 1, 1.0, np.random.default_rng(0)).agent_config == AgentConfig()
+    rng = np.random.default_rng(0)
+    with pytest.raises(TypeError, match="not both"):
+        DDPG(3, 1, 1.0, rng, config, tau=0.1)
+    with pytest.raises(TypeError, match="hiden"):
+        DDPG(3, 1, 1.0, rng, hiden=(4,))
+    with pytest.raises(TypeError, match="AgentConfig"):
+        DDPG(3, 1, 1.0, rng, {"tau": 0.1})
+    same = DDPG.from_parameters(
+        3, 2, 1.5, config=config, actor=a.actor.get_params(), critic=a.critic.get_params()
+    )
+    assert same.config == a.config
 
 
 def test_update_validation_changes_nothing():

@@ -479,3 +479,34 @@ def test_soft_update_and_all_finite():
     assert not all_finite(t)
     t[1] = np.nan
     assert not all_finite(t.astype(np.float32))
+
+
+def test_unchecked_methods_equal_the_checked_ones():
+    rng = np.random.default_rng(0)
+    net = MLP((3, 5, 4, 1), ("relu", "tanh", "identity"), rng, side_dim=2, side_layer=1)
+    x, side = rng.standard_normal((6, 3)), rng.standard_normal((6, 2))
+    checked, unchecked = net.tape(6), net.tape(6)
+    y = net.forward(x, side, checked, keep_base=True).copy()
+    np.testing.assert_array_equal(net.forward_unchecked(x, side, unchecked, True), y)
+    g = rng.standard_normal((6, 1))
+    grads = net.backward(checked, g, wrt_input=True, wrt_side=True)
+    net.backward_unchecked(unchecked, g, True, True, True)
+    np.testing.assert_array_equal(unchecked.grad, grads.params)
+    np.testing.assert_array_equal(unchecked.gx[:6], grads.input)
+    np.testing.assert_array_equal(unchecked.gside[:6], grads.side)
+    new_side = rng.standard_normal((6, 2))
+    a, b = net.tape(6), net.tape(6)
+    np.testing.assert_array_equal(
+        net.forward_side_unchecked(new_side, unchecked, b), net.forward_side(new_side, checked, a)
+    )
+    for cls in (Adamax, Adam):
+        one, two = cls(5, 1e-2), cls(5, 1e-2)
+        p1, p2 = np.ones(5), np.ones(5)
+        avg1, avg2 = np.zeros(5), np.zeros(5)
+        grad = rng.standard_normal(5)
+        one.step(p1, grad, average=avg1, tau=0.1)
+        two.step_unchecked(p2, grad, avg2, 0.1)
+        np.testing.assert_array_equal(p1, p2)
+        np.testing.assert_array_equal(avg1, avg2)
+        assert one.t == two.t == 1
+        assert one.moments[0] is one.m and np.array_equal(one.moments[1], two.moments[1])

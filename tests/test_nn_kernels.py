@@ -1,4 +1,4 @@
-"""The element-wise kernels of ``refcla.agent.nn_kernels``: compiled == uncompiled, and their semantics.
+"""The kernels of ``refcla.agent.nn_kernels``: compiled == uncompiled, and their semantics.
 
 Every kernel runs compiled and through ``py_func`` on the same Hypothesis-drawn inputs, in
 float64 and float32, and the two results must be bit-identical. Each is also compared with a

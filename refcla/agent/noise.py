@@ -13,18 +13,17 @@ evaluated element-wise in exactly this order, ``x + theta * (mu - x) * dt +
 :math:`x_0 = \mu` after :meth:`OrnsteinUhlenbeck.reset` (Alg. 1 l. 6: a new random process
 per episode).
 
-Parameters: :math:`\theta = 0.15`, :math:`\sigma = 0.2` (original DDPG, Lillicrap et al. 2016),
-:math:`\mu = 0` and :math:`\Delta t = 10^{-2}`. Neither the paper nor original DDPG states
-:math:`\Delta t`; :math:`10^{-2}` is the value of the widely used DDPG-era reference
-implementations of this noise (OpenAI Baselines, keras-rl). With it the process is a slowly
-varying drift: correlation time :math:`1/(\theta\Delta t) \approx 667` steps, stationary
-standard deviation :math:`\sigma\sqrt{\Delta t / (1 - (1-\theta\Delta t)^2)} \approx 0.37`,
-reached gradually from :math:`x_0 = 0` (about :math:`0.2\sqrt{k/100}` after :math:`k \ll 667`
-steps). ``dt=1`` gives the other common form :math:`x + \theta(\mu - x) + \sigma n`
-(correlation time about 6 steps, stationary deviation about 0.38, reached within a few
-steps); the training loop uses it by default (``TrainConfig.ou_dt``), because with
-:math:`\Delta t = 10^{-2}` the noise of the short early episodes stays far below its
-stationary size.
+Parameters (:class:`~refcla.agent.config.NoiseConfig`, the one source of their defaults):
+:math:`\theta = 0.15`, :math:`\sigma = 0.2` (original DDPG, Lillicrap et al. 2016),
+:math:`\Delta t = 1` and :math:`\mu = 0`. With :math:`\Delta t = 1` the step is the common form
+:math:`x + \theta(\mu - x) + \sigma n` (correlation time about 6 steps, stationary deviation
+about 0.38, reached within a few steps). Neither the paper nor original DDPG states
+:math:`\Delta t`; :math:`10^{-2}`, the value of the DDPG-era reference implementations of this
+noise (OpenAI Baselines, keras-rl), gives a slowly varying drift instead: correlation time
+:math:`1/(\theta\Delta t) \approx 667` steps, stationary standard deviation
+:math:`\sigma\sqrt{\Delta t / (1 - (1-\theta\Delta t)^2)} \approx 0.37`, reached gradually
+from :math:`x_0 = 0` (about :math:`0.2\sqrt{k/100}` after :math:`k \ll 667` steps), which
+starves the exploration of the short early episodes (decision D18).
 
 Units: the noise is in units of the normalised action, the tanh output of the actor before
 the scaling by the action bound. The training loop adds ``bound * x`` to ``DDPG.act(obs)``
@@ -39,23 +38,47 @@ Randomness is an input: :meth:`OrnsteinUhlenbeck.step` takes the standard normal
 from __future__ import annotations
 
 import math
+import warnings
+from typing import Any
 
 import numpy as np
 
+from refcla.agent.config import NoiseConfig
+from refcla.checks import check_dtype, check_int, check_rng
+
 __all__ = ["OrnsteinUhlenbeck"]
 
+#: The keywords of the 0.1 constructor and the NoiseConfig fields they became.
+_OLD_KEYWORDS = {"theta": "ou_theta", "sigma": "ou_sigma", "dt": "ou_dt"}
 
-def _real(value: object, name: str, *, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if positive and not v > 0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-    if nonneg and not v >= 0:
-        raise ValueError(f"{name} must be >= 0, got {value!r}")
-    return v
+
+def _noise_config(config: NoiseConfig | None, options: dict[str, Any]) -> NoiseConfig:
+    """``config``, or a :class:`NoiseConfig` from the keyword ``options`` (its field names,
+    or the deprecated ``theta``/``sigma``/``dt``)."""
+    fields = {}
+    for key, value in options.items():
+        new = _OLD_KEYWORDS.get(key, key)
+        if new not in NoiseConfig.field_names():
+            raise TypeError(
+                f"OrnsteinUhlenbeck() got an unexpected keyword argument {key!r}; the "
+                f"NoiseConfig options are {list(NoiseConfig.field_names())}"
+            )
+        fields[new] = value
+    old = [key for key in options if key in _OLD_KEYWORDS]
+    if old:
+        warnings.warn(
+            f"OrnsteinUhlenbeck({'=, '.join(old)}=) is deprecated; use "
+            f"{'=, '.join(_OLD_KEYWORDS[k] for k in old)}= or config=NoiseConfig(...)",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+    if config is None:
+        return NoiseConfig(**fields)
+    if not isinstance(config, NoiseConfig):
+        raise TypeError(f"config must be a NoiseConfig, got {type(config).__name__}")
+    if fields:
+        raise TypeError(f"give the options in config or as keywords, not both: {sorted(options)}")
+    return config
 
 
 class OrnsteinUhlenbeck:
@@ -65,12 +88,12 @@ class OrnsteinUhlenbeck:
     ----------
     size
         Dimension (the action width).
-    theta
-        Mean-reversion rate :math:`\\theta \\ge 0` (default 0.15).
-    sigma
-        Scale :math:`\\sigma \\ge 0` (default 0.2).
-    dt
-        Time step :math:`\\Delta t > 0` (default ``1e-2``).
+    config
+        The :class:`~refcla.agent.config.NoiseConfig`: ``ou_theta`` (mean reversion
+        :math:`\\theta \\ge 0`, default 0.15), ``ou_sigma`` (scale :math:`\\sigma \\ge 0`,
+        default 0.2) and ``ou_dt`` (time step :math:`\\Delta t > 0`, default 1). Its fields may
+        instead be given as keywords (not both). The 0.1 keywords ``theta``, ``sigma``, ``dt``
+        still work for one release, with a ``DeprecationWarning``.
     mu
         Mean :math:`\\mu` (scalar or ``size`` values; default 0).
     dtype
@@ -80,29 +103,25 @@ class OrnsteinUhlenbeck:
     def __init__(
         self,
         size: int,
-        theta: float = 0.15,
-        sigma: float = 0.2,
-        dt: float = 1e-2,
-        mu: float | np.ndarray = 0.0,
+        config: NoiseConfig | None = None,
         *,
+        mu: float | np.ndarray = 0.0,
         dtype: type | np.dtype = np.float64,
+        **options: Any,
     ) -> None:
-        if isinstance(size, bool) or not isinstance(size, int | np.integer):
-            raise TypeError(f"size must be an int, got {type(size).__name__}")
-        if size < 1:
-            raise ValueError(f"size must be >= 1, got {size}")
-        self.theta = _real(theta, "theta", nonneg=True)
-        self.sigma = _real(sigma, "sigma", nonneg=True)
-        self.dt = _real(dt, "dt", positive=True)
-        dt_ = np.dtype(dtype)
-        if dt_ not in (np.dtype(np.float64), np.dtype(np.float32)):
-            raise ValueError(f"dtype must be float64 or float32, got {dt_}")
+        size = check_int(size, "size", 1)
+        config = _noise_config(config, options)
+        self.config = config
+        self.theta = float(config.ou_theta)
+        self.sigma = float(config.ou_sigma)
+        self.dt = float(config.ou_dt)
+        dt_ = np.dtype(check_dtype(dtype))
         m = np.asarray(mu, dtype=np.float64)
         if m.ndim == 0:
-            m = np.full(int(size), float(m))
+            m = np.full(size, float(m))
         if m.shape != (size,) or not np.all(np.isfinite(m)):
             raise ValueError(f"mu must be a finite scalar or {size} values, got {mu!r}")
-        self.size = int(size)
+        self.size = size
         self.dtype = dt_
         self.mu = m.astype(dt_)
         self._scale = self.sigma * math.sqrt(self.dt)  # sigma * sqrt(dt), in float64
@@ -133,8 +152,7 @@ class OrnsteinUhlenbeck:
 
     def sample(self, rng: np.random.Generator) -> np.ndarray:
         """Draw ``rng.standard_normal(size)`` and :meth:`step` with it."""
-        if not isinstance(rng, np.random.Generator):
-            raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        check_rng(rng)
         return self.step(rng.standard_normal(self.size))
 
     def state_dict(self) -> dict[str, object]:

@@ -503,12 +503,12 @@ class RefclaAdapter:
         ``normals`` has one row of standard normals per step. Returns ``x`` (one row
         per step).
         """
+        from refcla.agent.config import NoiseConfig
         from refcla.agent.noise import OrnsteinUhlenbeck
 
         z = np.asarray(normals, dtype=np.float64)
-        proc = OrnsteinUhlenbeck(
-            z.shape[1], theta=float(theta), sigma=float(sigma), dt=float(dt), mu=_f64(mu)
-        )
+        noise = NoiseConfig(ou_theta=float(theta), ou_sigma=float(sigma), ou_dt=float(dt))
+        proc = OrnsteinUhlenbeck(z.shape[1], noise, mu=_f64(mu))
         return {"x": np.array([proc.step(row) for row in z])}
 
     # ------------------------------------------------------------------ DDPG
@@ -528,9 +528,20 @@ class RefclaAdapter:
         target updates θ' ← τθ + (1-τ)θ'. Returns ``td_errors`` (signed, before the
         update) and the four new flat vectors.
         """
+        from refcla.agent.config import AgentConfig
         from refcla.agent.ddpg import DDPG
 
         c = dict(config)
+        agent_config = AgentConfig(
+            hidden=tuple(int(h) for h in _i64(c["hidden"])),
+            action_layer=int(c["action_layer"]),
+            actor_lr=float(c["actor_lr"]),
+            critic_lr=float(c["critic_lr"]),
+            gamma=float(c["gamma"]),
+            tau=float(c["tau"]),
+            critic_weight_decay=float(c["critic_weight_decay"]),
+            optimizer=str(c["optimizer"]),
+        )
         agent = DDPG.from_parameters(
             int(c["obs_dim"]),
             int(c["act_dim"]),
@@ -539,14 +550,7 @@ class RefclaAdapter:
             critic=_f64(params["critic"]),
             actor_target=_f64(params["actor_target"]),
             critic_target=_f64(params["critic_target"]),
-            hidden=tuple(int(h) for h in _i64(c["hidden"])),
-            actor_lr=float(c["actor_lr"]),
-            critic_lr=float(c["critic_lr"]),
-            gamma=float(c["gamma"]),
-            tau=float(c["tau"]),
-            critic_weight_decay=float(c["critic_weight_decay"]),
-            action_layer=int(c["action_layer"]),
-            optimizer=str(c["optimizer"]),
+            config=agent_config,
         )
 
         class _B:
