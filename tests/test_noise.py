@@ -29,7 +29,7 @@ def test_config_keywords_and_deprecated_names_agree():
         assert ou.config == config and (ou.theta, ou.sigma, ou.dt) == (0.3, 0.1, 0.5)
     with pytest.raises(TypeError, match="not both"):
         OrnsteinUhlenbeck(2, config, ou_dt=1.0)
-    with pytest.raises(TypeError, match="unexpected keyword argument 'scale'"):
+    with pytest.raises(TypeError, match=r"unexpected keyword arguments \['scale'\]"):
         OrnsteinUhlenbeck(2, scale=1.0)
     with pytest.raises(TypeError, match="NoiseConfig"):
         OrnsteinUhlenbeck(2, 0.15)

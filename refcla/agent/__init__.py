@@ -1,7 +1,9 @@
 """The agent layer: DDPG (Eqs. (3)–(5)) with hand-written networks and its exploration.
 
-``refcla.agent.nn`` (the MLP, its backprop, Adamax and Adam), ``refcla.agent.ddpg``
-(actor, critic, targets, TD errors, one update) and ``refcla.agent.noise`` (the
+``refcla.agent.config`` (``AgentConfig``, ``NoiseConfig``: the options, checked once),
+``refcla.agent.nn`` (the MLP, its backprop, Adamax and Adam, gathered from ``mlp``, ``tape``,
+``optim`` and ``nn_kernels``), ``refcla.agent.ddpg`` (actor, critic, targets, TD errors, one
+update; its parameters and state dict in ``ddpg_state``) and ``refcla.agent.noise`` (the
 Ornstein–Uhlenbeck process). The layer knows nothing about buffers or environments: an
 update takes a batch of arrays and returns the TD errors.
 """
@@ -11,6 +13,8 @@ from __future__ import annotations
 import importlib
 
 _PUBLIC = {
+    "AgentConfig": "config",
+    "NoiseConfig": "config",
     "MLP": "nn",
     "Adamax": "nn",
     "Adam": "nn",

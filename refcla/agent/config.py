@@ -7,10 +7,11 @@ these names (the names ``refcla train --set`` takes).
 from __future__ import annotations
 
 import dataclasses
+from typing import Any, TypeVar
 
 from refcla.checks import check_choice, check_int, check_real, is_int, show
 
-__all__ = ["AgentConfig", "NoiseConfig", "OPTIMIZERS", "CRITIC_FOR_ACTOR"]
+__all__ = ["AgentConfig", "NoiseConfig", "OPTIMIZERS", "CRITIC_FOR_ACTOR", "resolve"]
 
 #: Optimisers: Adamax (the paper, Sec. III-A) or Adam.
 OPTIMIZERS = ("adamax", "adam")
@@ -88,3 +89,27 @@ class NoiseConfig:
     def field_names(cls) -> tuple[str, ...]:
         """The option names, in declaration order."""
         return tuple(f.name for f in dataclasses.fields(cls))
+
+
+Config = TypeVar("Config", AgentConfig, NoiseConfig)
+
+
+def resolve(
+    kind: type[Config], config: Config | None, options: dict[str, Any], caller: str
+) -> Config:
+    """The config a constructor runs with: ``config``, or one of type ``kind`` built from the
+    keyword ``options`` (its field names; not both). ``caller`` names the constructor in
+    the messages."""
+    if config is None:
+        unknown = sorted(set(options) - set(kind.field_names()))
+        if unknown:
+            raise TypeError(
+                f"{caller}() got unexpected keyword arguments {unknown}; the {kind.__name__} "
+                f"options are {list(kind.field_names())}"
+            )
+        return kind(**options)
+    if not isinstance(config, kind):
+        raise TypeError(f"config must be a {kind.__name__}, got {type(config).__name__}")
+    if options:
+        raise TypeError(f"give the options in config or as keywords, not both: {sorted(options)}")
+    return config

@@ -68,13 +68,19 @@ weight decay (original DDPG: :math:`10^{-2}`) is not stated by the paper and def
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from refcla.agent.config import AgentConfig
+from refcla.agent.config import AgentConfig, resolve
+from refcla.agent.ddpg_state import (
+    STATE_CONFIG,
+    STATE_FORMAT,
+    AgentState,
+    NonFiniteError,
+    plain_config,
+)
 from refcla.agent.mlp import MLP, Tape
 from refcla.agent.nn_kernels import FINITE_MAX, as_dtype, nn_all_finite
 from refcla.agent.optim import Adam, Adamax
@@ -82,39 +88,7 @@ from refcla.checks import check_int, check_rng
 
 __all__ = ["DDPG", "NonFiniteError", "STATE_FORMAT"]
 
-STATE_FORMAT = "refcla.agent.ddpg/1"
-"""Format tag stored in :meth:`DDPG.state_dict`."""
-
 _OPTIMIZERS = {"adamax": Adamax, "adam": Adam}
-#: The keys of ``config/...`` in :meth:`DDPG.state_dict`, in their stored order.
-_STATE_CONFIG = (
-    "obs_dim",
-    "act_dim",
-    "hidden",
-    "action_bound",
-    "actor_lr",
-    "critic_lr",
-    "gamma",
-    "tau",
-    "critic_weight_decay",
-    "action_layer",
-    "optimizer",
-    "critic_for_actor",
-    "beta1",
-    "beta2",
-    "eps",
-    "dtype",
-)
-
-
-class NonFiniteError(FloatingPointError):
-    """A quantity of a DDPG update became NaN or infinite; ``what`` names it."""
-
-    def __init__(self, what: str, message: str, partial: bool = False) -> None:
-        super().__init__(message)
-        self.what = what
-        self.partial = partial
-        """True if part of the update (the critic step) was applied before the failure."""
 
 
 class _Buffers:
@@ -139,7 +113,7 @@ class _Buffers:
             self.k = 0
 
 
-class DDPG:
+class DDPG(AgentState):
     """Deep deterministic policy gradient with hand-written NumPy networks.
 
     The critic :math:`Q(s, a \\mid \\theta^Q)` approximates the action value of Eq. (1); the
@@ -191,7 +165,7 @@ class DDPG:
         **options: Any,
     ) -> None:
         check_rng(rng)
-        config = _agent_config(config, options)
+        config = resolve(AgentConfig, config, options, "DDPG")
         self._build(obs_dim, act_dim, action_bound, config, dtype, (beta1, beta2, eps), td_chunk)
         # Alg. 1 l. 1: random initial weights; Alg. 1 l. 2: targets equal to the networks.
         self._actor.initialize(rng, hidden_init=hidden_init, final_init=final_init)
@@ -277,13 +251,13 @@ class DDPG:
             "obs_dim": obs_dim,
             "act_dim": act_dim,
             "action_bound": tuple(float(b) for b in self._bound),
-            **_plain(config),
+            **plain_config(config),
             "beta1": float(beta1),
             "beta2": float(beta2),
             "eps": float(eps),
             "dtype": dt.name,
         }
-        self._config = {key: self._config[key] for key in _STATE_CONFIG}
+        self._config = {key: self._config[key] for key in STATE_CONFIG}
         self.updates = 0
         self.last_critic_loss = float("nan")
         self.last_actor_loss = float("nan")
@@ -598,124 +572,6 @@ class DDPG:
             self.last_critic_loss, self.last_actor_loss = losses
         return out
 
-    # -- parameters and state --------------------------------------------------------------
-
-    _NETS = ("actor", "critic", "actor_target", "critic_target")
-
-    def _net(self, name: str) -> MLP:
-        return {
-            "actor": self._actor,
-            "critic": self._critic,
-            "actor_target": self._actor_target,
-            "critic_target": self._critic_target,
-        }[name]
-
-    def get_parameters(self) -> dict[str, np.ndarray]:
-        """Copies of the four flat parameter vectors: ``actor``, ``critic``, ``actor_target``,
-        ``critic_target`` (layouts: ``agent.actor.layout()``, ``agent.critic.layout()``)."""
-        return {name: self._net(name).get_params() for name in self._NETS}
-
-    def set_parameters(self, **params: np.ndarray) -> None:
-        """Copy flat parameter vectors in by name (any of ``actor``, ``critic``,
-        ``actor_target``, ``critic_target``); all are validated before any is written."""
-        for name in params:
-            if name not in self._NETS:
-                raise ValueError(f"unknown network {name!r}; expected one of {self._NETS}")
-        checked = {}
-        for name, p in params.items():
-            net = self._net(name)
-            a = np.asarray(p)
-            if a.shape != (net.n_params,):
-                raise ValueError(f"{name} must have shape ({net.n_params},), got {a.shape}")
-            a = np.asarray(a, dtype=self._dtype)
-            if not nn_all_finite(a, self._big):
-                raise ValueError(f"{name} parameters must be finite")
-            checked[name] = a
-        for name, a in checked.items():
-            self._net(name).params[...] = a
-
-    def check_finite(self) -> None:
-        """Raise :class:`NonFiniteError` naming the first network or optimiser state that
-        holds a NaN or infinity."""
-        for name in self._NETS:
-            if not nn_all_finite(self._net(name).params, self._big):
-                raise NonFiniteError(f"{name} parameters", f"non-finite {name} parameters")
-        for name, opt in (("actor", self._actor_opt), ("critic", self._critic_opt)):
-            for arr in opt.moments:
-                if not nn_all_finite(arr, self._big):
-                    what = f"{name} optimiser state"
-                    raise NonFiniteError(what, f"non-finite {what}")
-
-    def state_dict(self) -> dict[str, np.ndarray]:
-        """Everything needed for a bit-identical resume, as a flat dict of numpy arrays
-        (suitable for ``numpy.savez``): the format tag, the configuration, the four parameter
-        vectors, both optimiser states and the update count."""
-        d: dict[str, np.ndarray] = {"format": np.array(STATE_FORMAT)}
-        for key, value in self._config.items():
-            d[f"config/{key}"] = np.array(value)
-        for name in self._NETS:
-            d[name] = self._net(name).get_params()
-        for name, opt in (("actor", self._actor_opt), ("critic", self._critic_opt)):
-            for key, value in opt.state_dict().items():
-                d[f"{name}_optimizer/{key}"] = np.asarray(value)
-        d["updates"] = np.int64(self.updates)
-        return d
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore a :meth:`state_dict`. The format and configuration must match this agent;
-        everything is validated before anything is written (a rejected state leaves the agent
-        unchanged)."""
-        if not hasattr(state, "__getitem__") or not hasattr(state, "keys"):
-            raise TypeError("state must be a mapping of numpy arrays")
-        keys = set(state.keys())
-        if "format" not in keys or str(np.asarray(state["format"])) != STATE_FORMAT:
-            raise ValueError(f"state is not a {STATE_FORMAT} state dict")
-        mismatched = []
-        for key, value in self._config.items():
-            k = f"config/{key}"
-            if k not in keys:
-                raise ValueError(f"state is missing {k!r}")
-            stored = np.asarray(state[k])
-            if stored.shape != np.asarray(value).shape or not np.all(stored == np.array(value)):
-                mismatched.append(f"{key} (state {stored.tolist()!r}, agent {value!r})")
-        if mismatched:
-            raise ValueError("state configuration differs: " + "; ".join(mismatched))
-        params = {}
-        for name in self._NETS:
-            if name not in keys:
-                raise ValueError(f"state is missing {name!r}")
-            a = np.asarray(state[name])
-            net = self._net(name)
-            if a.dtype != self._dtype or a.shape != (net.n_params,):
-                raise ValueError(
-                    f"state {name!r} must be {self._dtype} of shape ({net.n_params},), "
-                    f"got {a.dtype} {a.shape}"
-                )
-            params[name] = a
-        opt_states = {}
-        for name, opt in (("actor", self._actor_opt), ("critic", self._critic_opt)):
-            sub = {}
-            for key in opt.state_dict():
-                k = f"{name}_optimizer/{key}"
-                if k not in keys:
-                    raise ValueError(f"state is missing {k!r}")
-                sub[key] = np.asarray(state[k])
-            opt_states[name] = sub
-        if "updates" not in keys:
-            raise ValueError("state is missing 'updates'")
-        updates = np.asarray(state["updates"])
-        if updates.shape != () or updates.dtype.kind not in "iu" or int(updates) < 0:
-            raise ValueError("state 'updates' must be an integer >= 0")
-        # Validate optimiser states on scratch copies so that a failure changes nothing.
-        for name, opt in (("actor", self._actor_opt), ("critic", self._critic_opt)):
-            probe = type(opt)(opt.size, opt.lr, dtype=opt.dtype)
-            probe.load_state_dict(opt_states[name])
-        for name, a in params.items():
-            self._net(name).params[...] = a
-        self._actor_opt.load_state_dict(opt_states["actor"])
-        self._critic_opt.load_state_dict(opt_states["critic"])
-        self.updates = int(updates)
-
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
         state["_update_buf"] = state["_td_buf"] = state["_act_tape"] = None  # scratch only
@@ -727,34 +583,6 @@ class DDPG:
             f"DDPG(obs_dim={c['obs_dim']}, act_dim={c['act_dim']}, hidden={c['hidden']}, "
             f"optimizer={c['optimizer']!r}, dtype={c['dtype']})"
         )
-
-
-def _agent_config(config: AgentConfig | None, options: dict[str, Any]) -> AgentConfig:
-    """``config``, or an :class:`AgentConfig` built from the keyword ``options``."""
-    if config is None:
-        unknown = sorted(set(options) - set(AgentConfig.field_names()))
-        if unknown:
-            raise TypeError(
-                f"DDPG() got unexpected keyword arguments {unknown}; the AgentConfig options "
-                f"are {list(AgentConfig.field_names())}"
-            )
-        return AgentConfig(**options)
-    if not isinstance(config, AgentConfig):
-        raise TypeError(f"config must be an AgentConfig, got {type(config).__name__}")
-    if options:
-        raise TypeError(f"give the options in config or as keywords, not both: {sorted(options)}")
-    return config
-
-
-def _plain(config: AgentConfig) -> dict[str, Any]:
-    """The options of ``config`` as plain Python values (floats as ``float``, ``hidden`` as
-    a tuple of ``int``), for :attr:`DDPG.config` and the state dict."""
-    out: dict[str, Any] = {}
-    for f in dataclasses.fields(config):
-        v = getattr(config, f.name)
-        out[f.name] = float(v) if f.type == "float" else int(v) if f.type == "int" else v
-    out["hidden"] = tuple(int(h) for h in config.hidden)
-    return out
 
 
 def _action_bound(action_bound: Any, act_dim: int) -> np.ndarray:

@@ -62,7 +62,6 @@ configurable. Draws are made layer by layer, ``W`` then ``b``, in float64 with
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import NamedTuple
 
 import numpy as np
 
@@ -74,6 +73,7 @@ from refcla.agent.nn_kernels import (
     nn_relu_backward,
     nn_side_bias_relu,
 )
+from refcla.agent.tape import Gradients, Tape
 from refcla.checks import check_int, check_rng, is_real, show
 
 __all__ = ["ACTIVATIONS", "MLP", "Gradients", "Tape"]
@@ -95,74 +95,6 @@ def _init_scale(value: object, name: str) -> float | str:
     if not (np.isfinite(value) and value > 0):
         raise ValueError(f"{what}, got {value!r}")
     return float(value)
-
-
-# --------------------------------------------------------------------------------------------
-# Tape and gradients
-# --------------------------------------------------------------------------------------------
-
-
-class Gradients(NamedTuple):
-    """What :meth:`MLP.backward` returns. Arrays are views into the tape (valid until its
-    next use); entries that were not requested are None."""
-
-    params: np.ndarray | None
-    """Flat gradient with the layout of ``MLP.params``."""
-    input: np.ndarray | None
-    """Gradient with respect to the input ``x``, shape ``(n, sizes[0])``."""
-    side: np.ndarray | None
-    """Gradient with respect to the side input, shape ``(n, side_dim)``."""
-
-
-class Tape:
-    """Preallocated forward activations and backward deltas of one MLP architecture.
-
-    A tape holds room for up to ``capacity`` rows. :meth:`MLP.forward` writes the layer
-    outputs into it (and keeps references to the inputs, which must not be modified before
-    the matching :meth:`MLP.backward`); :meth:`MLP.backward` reads them and writes the
-    deltas and gradients into it. A tape belongs to one architecture and records which
-    network last ran forward on it. Create tapes with :meth:`MLP.tape`.
-    """
-
-    __slots__ = (
-        "capacity",
-        "n",
-        "net",
-        "x",
-        "side",
-        "partial",
-        "h",
-        "g",
-        "tmp",
-        "base",
-        "gx",
-        "gside",
-        "grad",
-        "gw_main",
-        "gw_side",
-        "gb",
-        "_key",
-    )
-
-    def __init__(self, net: MLP, capacity: int) -> None:
-        capacity = check_int(capacity, "capacity", 1)
-        dt = net.dtype
-        widths = net.sizes[1:]
-        self._key = net._key
-        self.capacity = capacity
-        self.n = 0
-        self.net: MLP | None = None
-        self.x: np.ndarray | None = None
-        self.side: np.ndarray | None = None
-        self.partial = False
-        self.h = [np.zeros((capacity, w), dt) for w in widths]
-        self.g = [np.zeros((capacity, w), dt) for w in widths]
-        self.tmp = [np.zeros((capacity, w), dt) for w in widths]
-        self.base = np.zeros((capacity, widths[net.side_layer]), dt)
-        self.gx = np.zeros((capacity, net.sizes[0]), dt)
-        self.gside = np.zeros((capacity, net.side_dim), dt)
-        self.grad = np.zeros(net.n_params, dt)
-        self.gw_main, self.gw_side, self.gb = net._views(self.grad)
 
 
 # --------------------------------------------------------------------------------------------
@@ -247,7 +179,7 @@ class MLP:
         self._side_layer = side_layer
         self._dtype = dtype
         self._n_layers = n_layers
-        self._key = (sizes, self._activations, side_dim, side_layer, dtype)
+        self._architecture = (sizes, self._activations, side_dim, side_layer, dtype)
         fan_in = [sizes[l] + (side_dim if l == side_layer else 0) for l in range(n_layers)]
         self._fan_in = tuple(fan_in)
         layout = []
@@ -263,11 +195,12 @@ class MLP:
         if params is None:
             params = np.zeros(offset, dtype)
         self._params = params
-        self._w_main, self._w_side, self._b = self._views(params)
+        self._w_main, self._w_side, self._b = self.layer_views(params)
         self._w = [params[o : o + s[0] * s[1]].reshape(s) for (_, o, s) in layout[0::2]]
 
-    def _views(self, flat: np.ndarray) -> tuple[list, list, list]:
-        """Per-layer views ``(W^h, W^s, b)`` into a flat vector with this layout."""
+    def layer_views(self, flat: np.ndarray) -> tuple[list, list, list]:
+        """Per-layer views ``(W^h, W^s, b)`` (main rows, side rows, bias) into a flat vector
+        with this network's layout (``flat`` is not checked)."""
         w_main, w_side, b = [], [], []
         for l in range(self._n_layers):
             _, ow, shape = self._layout[2 * l]
@@ -362,6 +295,11 @@ class MLP:
     # -- properties ------------------------------------------------------------------------
 
     @property
+    def architecture(self) -> tuple:
+        """``(sizes, activations, side_dim, side_layer, dtype)``: what a :class:`Tape` fits."""
+        return self._architecture
+
+    @property
     def sizes(self) -> tuple[int, ...]:
         """Layer widths ``(d_0, ..., d_L)``."""
         return self._sizes
@@ -452,7 +390,7 @@ class MLP:
         return x
 
     def _check_tape(self, tape: object, n: int) -> Tape:
-        if not isinstance(tape, Tape) or tape._key != self._key:
+        if not isinstance(tape, Tape) or tape.architecture != self._architecture:
             raise TypeError("tape must be a Tape made by a network of this architecture")
         if n > tape.capacity:
             raise ValueError(f"the batch has {n} rows, more than the tape capacity {tape.capacity}")

@@ -2,8 +2,9 @@
 
 This module gathers the public names of three modules, which a reader opens for the math:
 
-- :mod:`refcla.agent.mlp`: :class:`MLP` with hand-written backpropagation and its
-  :class:`Tape` (forward and backward formulas, parameter layout, initialisation);
+- :mod:`refcla.agent.mlp`: :class:`MLP` with hand-written backpropagation (forward and
+  backward formulas, parameter layout, initialisation), and :mod:`refcla.agent.tape` its
+  preallocated :class:`Tape`;
 - :mod:`refcla.agent.optim`: :class:`Adamax` (the paper's optimiser), :class:`Adam` and
   :func:`soft_update` (formulas, weight decay, the fused soft target update);
 - :mod:`refcla.agent.nn_kernels`: the Numba kernels (``nn_*``, each plain Python usable
@@ -15,7 +16,7 @@ actor and a critic from it.
 
 from __future__ import annotations
 
-from refcla.agent.mlp import ACTIVATIONS, MLP, Gradients, Tape
+from refcla.agent.mlp import ACTIVATIONS, MLP
 from refcla.agent.nn_kernels import (
     DTYPES,
     FINITE_MAX,
@@ -30,6 +31,7 @@ from refcla.agent.nn_kernels import (
     nn_soft_update,
 )
 from refcla.agent.optim import Adam, Adamax, Optimizer, soft_update
+from refcla.agent.tape import Gradients, Tape
 
 __all__ = [
     "ACTIVATIONS",

@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from refcla.agent.config import NoiseConfig
+from refcla.agent.config import NoiseConfig, resolve
 from refcla.checks import check_dtype, check_int, check_rng
 
 __all__ = ["OrnsteinUhlenbeck"]
@@ -55,15 +55,6 @@ _OLD_KEYWORDS = {"theta": "ou_theta", "sigma": "ou_sigma", "dt": "ou_dt"}
 def _noise_config(config: NoiseConfig | None, options: dict[str, Any]) -> NoiseConfig:
     """``config``, or a :class:`NoiseConfig` from the keyword ``options`` (its field names,
     or the deprecated ``theta``/``sigma``/``dt``)."""
-    fields = {}
-    for key, value in options.items():
-        new = _OLD_KEYWORDS.get(key, key)
-        if new not in NoiseConfig.field_names():
-            raise TypeError(
-                f"OrnsteinUhlenbeck() got an unexpected keyword argument {key!r}; the "
-                f"NoiseConfig options are {list(NoiseConfig.field_names())}"
-            )
-        fields[new] = value
     old = [key for key in options if key in _OLD_KEYWORDS]
     if old:
         warnings.warn(
@@ -72,13 +63,8 @@ def _noise_config(config: NoiseConfig | None, options: dict[str, Any]) -> NoiseC
             DeprecationWarning,
             stacklevel=3,
         )
-    if config is None:
-        return NoiseConfig(**fields)
-    if not isinstance(config, NoiseConfig):
-        raise TypeError(f"config must be a NoiseConfig, got {type(config).__name__}")
-    if fields:
-        raise TypeError(f"give the options in config or as keywords, not both: {sorted(options)}")
-    return config
+    fields = {_OLD_KEYWORDS.get(key, key): value for key, value in options.items()}
+    return resolve(NoiseConfig, config, fields, "OrnsteinUhlenbeck")
 
 
 class OrnsteinUhlenbeck:
