@@ -137,10 +137,24 @@ def check_choice(value: object, name: str, choices: Iterable[str]) -> str:
 DTYPES = ("float64", "float32")
 
 
+#: NumPy's other spellings of the two precisions, read without NumPy.
+_DTYPE_SPELLINGS = {
+    "f8": "float64",
+    "<f8": "float64",
+    "d": "float64",
+    "double": "float64",
+    "f4": "float32",
+    "<f4": "float32",
+    "f": "float32",
+    "single": "float32",
+}
+
+
 def check_dtype(value: object, name: str = "dtype") -> str:
-    """``"float64"`` or ``"float32"`` from a name, ``float``, NumPy type or dtype."""
+    """``"float64"`` or ``"float32"`` from a name (or NumPy spelling), ``float``, NumPy type
+    or dtype."""
     if isinstance(value, str):
-        return check_choice(value, name, DTYPES)
+        return check_choice(_DTYPE_SPELLINGS.get(value, value), name, DTYPES)
     if value is float:
         return "float64"
     np = sys.modules.get("numpy")

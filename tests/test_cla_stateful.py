@@ -133,7 +133,7 @@ class ClassifiedReplayMachine(RuleBasedStateMachine):
     )
     def setup(self, N, S, C, phi, f):
         self.real = ClassifiedReplay(
-            N, 2, 1, alpha=0.6, epsilon=EPS, n_segments=S, C=C, phi=phi, frozen_fraction=f
+            N, 2, 1, alpha=0.6, epsilon=EPS, n_segments=S, tanh_c=C, phi=phi, frozen_fraction=f
         )
         self.model = Model(N, S, C, phi, f)
         self.f = f
@@ -205,7 +205,7 @@ class ClassifiedReplayMachine(RuleBasedStateMachine):
         if model.segmented:
             assert real.lower_bounds.tolist() == model.lb
             assert [x.tolist() for x in real.lists()] == model.lists
-            assert real.segment_pointers.tolist() == model.s_ptr
+            assert real.s_ptr.tolist() == model.s_ptr
         assert real.counters["swaps"] == model.swaps
         rec = real.boundary_records()
         keys = ("step", "address", "cause", "segment")
@@ -279,7 +279,7 @@ def test_batched_update_equals_one_sample_at_a_time(N, S, f, seed, data):
         assert np.array_equal(a, b)
     assert np.array_equal(batched.priorities(), sequential.priorities())
     assert np.array_equal(batched.probabilities(), sequential.probabilities())
-    assert np.array_equal(batched.segment_pointers, sequential.segment_pointers)
+    assert np.array_equal(batched.s_ptr, sequential.s_ptr)
     assert np.array_equal(batched.lifetime.birth, sequential.lifetime.birth)
     assert np.array_equal(batched.lifetime.swaps, sequential.lifetime.swaps)
     cb, cs = batched.counters, sequential.counters
@@ -290,7 +290,7 @@ def test_batched_update_equals_one_sample_at_a_time(N, S, f, seed, data):
 def test_golden_follow_the_experience_in_the_buffer():
     # N = 8, S = 2, f = 0.25 (F = 2). The same experience is sampled twice; the second
     # sample acts where the first swap moved it.
-    buf = ClassifiedReplay(8, 2, 1, epsilon=EPS, n_segments=2, C=1.0, frozen_fraction=0.25)
+    buf = ClassifiedReplay(8, 2, 1, epsilon=EPS, n_segments=2, tanh_c=1.0, frozen_fraction=0.25)
     for i in range(8):
         buf.add(*transition(i))
     buf.segment(lambda o, a, r, o2, d: np.arange(8.0))  # ranks = addresses
@@ -305,7 +305,7 @@ def test_golden_follow_the_experience_in_the_buffer():
     assert last["address"].tolist() == [5, 3]
     assert last["swap_a"].tolist() == [5, 3] and last["swap_b"].tolist() == [3, 2]
     assert last["frozen_skips"].tolist() == [0, 2]
-    assert buf.segment_pointers.tolist() == [0, 1]
+    assert buf.s_ptr.tolist() == [0, 1]
     ids = buf.get(np.arange(8)).obs[:, 0].astype(int).tolist()
     assert ids == [0, 1, 5, 2, 4, 3, 6, 7]
     assert buf.priorities()[2] == 1.0 + EPS  # the last update of experience 5 moved with it
@@ -407,9 +407,9 @@ def test_rejected_calls_leave_the_buffer_unchanged(call):
     [
         (dict(n_segments=0), ValueError),
         (dict(n_segments=2.0), TypeError),
-        (dict(C=0.0), ValueError),
-        (dict(C=float("inf")), ValueError),
-        (dict(C="1"), TypeError),
+        (dict(tanh_c=0.0), ValueError),
+        (dict(tanh_c=float("inf")), ValueError),
+        (dict(tanh_c="1"), TypeError),
         (dict(phi=0.0), ValueError),
         (dict(phi=1.5), ValueError),
         (dict(frozen_fraction=-0.1), ValueError),
@@ -420,7 +420,7 @@ def test_rejected_calls_leave_the_buffer_unchanged(call):
 )
 def test_constructor_validates(kwargs, exc):
     args = dict(capacity=10, obs_dim=2, act_dim=1) | kwargs
-    with pytest.raises(exc):
+    with pytest.raises(exc, match=next(iter(kwargs))):
         ClassifiedReplay(**args)
 
 
@@ -430,3 +430,56 @@ def test_segment_needs_a_full_buffer():
     with pytest.raises(ValueError, match="full buffer"):
         buf.segment(lambda o, a, r, o2, d: np.ones(o.shape[0]))
     assert not buf.segmented
+
+
+def _segmented_buffer(N=12):
+    buf = ClassifiedReplay(N, 2, 1, epsilon=EPS, n_segments=3, frozen_fraction=0.25)
+    for i in range(N):
+        buf.add(*transition(i))
+    buf.segment(lambda o, a, r, o2, d: o[:, 0].copy())
+    return buf
+
+
+def test_a_classified_replay_is_a_prioritized_replay_with_the_segmented_protocol():
+    from refcla.replay.per import PrioritizedReplay
+    from refcla.replay.protocols import ReplayBuffer, SegmentedReplay
+
+    buf = _segmented_buffer()
+    assert isinstance(buf, PrioritizedReplay)
+    assert isinstance(buf, ReplayBuffer) and isinstance(buf, SegmentedReplay)
+    plain = PrioritizedReplay(4, 2, 1)
+    assert isinstance(plain, ReplayBuffer) and not isinstance(plain, SegmentedReplay)
+
+
+def test_update_without_swaps_sets_priorities_only():
+    buf, ref = _segmented_buffer(), _segmented_buffer()
+    idx, td = np.array([9, 10, 11], np.int64), np.array([5.0, 0.0, 7.0])
+    before = buf.counters
+    buf.update_priorities_no_swap(idx, td)
+    assert buf.counters == before and np.array_equal(buf.s_ptr, ref.s_ptr)
+    ref.update_priorities(idx, td)
+    assert ref.counters["classifications"] == before["classifications"] + 3
+    p = np.array(ref.priorities())
+    assert np.array_equal(np.sort(buf.priorities()), np.sort(p))  # same values, not moved
+    with pytest.warns(DeprecationWarning, match="per"):
+        view = buf.per
+    view.update_priorities(idx, td)  # the 0.1 path: still no swap
+    assert buf.counters == before and view.capacity == buf.capacity
+
+
+def test_old_property_names_warn_and_equal_the_new_ones():
+    buf = _segmented_buffer()
+    pairs = {
+        "segment_lengths": "lengths",
+        "segment_pointers": "s_ptr",
+        "list_starts": "starts",
+        "list_addresses": "flat_lists",
+        "segment_of_address": "segment_of",
+    }
+    for old, new in pairs.items():
+        with pytest.warns(DeprecationWarning, match=new):
+            assert np.array_equal(getattr(buf, old), getattr(buf, new))
+    assert np.array_equal(buf.flat_lists, np.concatenate(buf.lists()))
+    with pytest.warns(DeprecationWarning, match="tanh_c"):
+        old = ClassifiedReplay(8, 2, 1, C=2.0)
+    assert old.tanh_c == old.C == 2.0

@@ -76,7 +76,7 @@ def test_replay_feeds_the_tracker_and_swaps_move_metadata():
     r = PrioritizedReplay(3, 1, 1)
     for i in range(3):
         r.add([i], [0.0], 0.0, [i], False)
-    r._apply_swaps(np.array([0]), np.array([2]))
+    r.swap_experiences(np.array([0]), np.array([2]))
     assert np.array_equal(r.lifetime.birth, [2, 1, 0])
     r.add([9], [0.0], 0.0, [9], False)  # step 3 overwrites address 0 (born at step 2)
     assert np.array_equal(r.lifetime.lifetimes(), [1])

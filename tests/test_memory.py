@@ -179,8 +179,10 @@ def test_dtype_spellings_and_bad_dtypes():
     )
     with pytest.raises(ValueError, match="dtype"):
         memory.memory_report(IDP, "per", 100, dtype=np.int64)
-    with pytest.raises(TypeError, match="dtype"):
+    with pytest.raises(ValueError, match=r"dtype must be one of \['float64', 'float32'\]"):
         memory.memory_report(IDP, "per", 100, dtype="no-such-type")
+    with pytest.raises(TypeError, match="dtype"):
+        memory.memory_report(IDP, "per", 100, dtype=object())
 
 
 def test_scheme_names_are_refclas():

@@ -170,8 +170,8 @@ def test_duplicate_indices_update_the_same_leaf_twice_in_inconsistent_ways():
     r.update_priorities(np.array([2, 1, 2, 2]), np.array([3.0, 0.5, -7.0, 0.25]))
     p = r.priorities()
     assert p[2] == 0.25 + r.epsilon and p[1] == 0.5 + r.epsilon
-    leaves = r._sums[r._tsize : r._tsize + 4]
+    leaves = r.tree.sums[r.tree.size : r.tree.size + 4]
     assert leaves[2] == p[2] ** 0.6
-    assert r._mins[1] == min(float(x) ** 0.6 for x in p)
-    assert r._sums[1] == pytest.approx(math.fsum(float(x) ** 0.6 for x in p), rel=1e-15)
+    assert r.tree.mins[1] == min(float(x) ** 0.6 for x in p)
+    assert r.tree.sums[1] == pytest.approx(math.fsum(float(x) ** 0.6 for x in p), rel=1e-15)
     assert r.max_priority == 7.0 + r.epsilon  # every occurrence was assigned in turn

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from refcla.replay.config import ReplayConfig
 from refcla.replay.per import (
     Batch,
     BetaSchedule,
@@ -47,6 +48,9 @@ def snapshot(r):
     d = {}
     for k, v in vars(r).items():
         if k == "lifetime":
+            continue
+        if k == "tree":
+            d[k] = (v.sums.copy(), v.mins.copy())
             continue
         d[k] = v.copy() if isinstance(v, np.ndarray) else v
     if r.lifetime is not None:
@@ -258,7 +262,7 @@ def test_leaves_hold_p_to_the_alpha():
     r.update_priorities(np.arange(10), td)
     p = np.abs(td) + 1e-3
     assert np.array_equal(r.priorities(), p)
-    leaves = r._sums[r._tsize : r._tsize + 10]
+    leaves = r.tree.sums[r.tree.size : r.tree.size + 10]
     assert np.array_equal(leaves, spow(p, 0.7))  # scalar pow, as the kernel computes it
     assert np.allclose(r.probabilities(), p**0.7 / np.sum(p**0.7), rtol=1e-14)
     assert r.probabilities().sum() == pytest.approx(1.0)
@@ -323,7 +327,7 @@ def test_is_weights_eq8_batch_and_global(dtype):
 def test_alpha_zero_is_uniform_with_unit_weights():
     r = filled(7, alpha=0.0)
     r.update_priorities(np.arange(7), np.arange(7.0) * 10)
-    assert np.array_equal(r._sums[r._tsize : r._tsize + 7], np.ones(7))  # 0**0 = 1 never occurs
+    assert np.array_equal(r.tree.leaves[:7], np.ones(7))  # 0**0 = 1 never occurs
     assert np.array_equal(r.probabilities(), np.full(7, 1 / 7))
     for norm in ("batch", "global"):
         r2 = filled(7, alpha=0.0, weight_norm=norm)
@@ -350,20 +354,20 @@ def test_apply_swaps_moves_everything_of_the_experience_in_order():
     before = {i: r.get([i]) for i in range(5)}
     p_before = r.priorities()
     births = r.lifetime.birth.copy()
-    r._apply_swaps(np.array([0, 0, 3], np.int64), np.array([1, 2, 3], np.int64))
+    r.swap_experiences(np.array([0, 0, 3], np.int64), np.array([1, 2, 3], np.int64))
     perm = [2, 0, 1, 3, 4]  # (0,1) then (0,2); (3,3) changes nothing
     for addr, src in enumerate(perm):
         got = r.get([addr])
         for field in ("obs", "act", "rew", "next_obs", "done"):
             assert np.array_equal(getattr(got, field), getattr(before[src], field))
     assert np.array_equal(r.priorities(), p_before[perm])
-    leaves = r._sums[r._tsize : r._tsize + 5]
+    leaves = r.tree.sums[r.tree.size : r.tree.size + 5]
     assert np.array_equal(leaves, spow(p_before, 0.6)[perm])
     assert np.array_equal(r.lifetime.birth, births[perm])
     assert np.array_equal(r.lifetime.swaps, [1, 1, 2, 0, 0])  # the experience born at 1 moved twice
-    r._sums[1:] = r._sums[1:]  # tree still consistent:
-    left = np.arange(2, 2 * r._tsize, 2)
-    assert np.array_equal(r._sums[1 : r._tsize], r._sums[left] + r._sums[left + 1])
+    r.tree.sums[1:] = r.tree.sums[1:]  # tree still consistent:
+    left = np.arange(2, 2 * r.tree.size, 2)
+    assert np.array_equal(r.tree.sums[1 : r.tree.size], r.tree.sums[left] + r.tree.sums[left + 1])
 
 
 def test_replace_smallest_overwrites_the_minimum_once_full():
@@ -451,7 +455,8 @@ def test_segmentation_hooks_are_inert():
         (dict(epsilon=-1e-6), ValueError, "epsilon"),
         (dict(epsilon=float("inf")), ValueError, "epsilon"),
         (dict(dtype=np.int32), ValueError, "dtype"),
-        (dict(dtype="not a dtype"), TypeError, "dtype"),
+        (dict(dtype="not a dtype"), ValueError, "dtype"),
+        (dict(dtype=object()), TypeError, "dtype"),
         (dict(weight_norm="max"), ValueError, "weight_norm"),
         (dict(replacement="lifo"), ValueError, "replacement"),
         (dict(track_lifetimes=1), TypeError, "track_lifetimes"),
@@ -596,8 +601,8 @@ def test_get_and_swaps_reject_bad_addresses():
         (lambda: r.get([-1]), ValueError),
         (lambda: r.get([0.0]), TypeError),
         (lambda: r.get([[0]]), ValueError),
-        (lambda: r._apply_swaps([0], [4]), ValueError),
-        (lambda: r._apply_swaps([0, 1], [2]), ValueError),
+        (lambda: r.swap_experiences([0], [4]), ValueError),
+        (lambda: r.swap_experiences([0, 1], [2]), ValueError),
     ]:
         with pytest.raises(exc):
             call()
@@ -619,18 +624,30 @@ def test_beta_schedule_starts_increments_per_batch_and_caps():
 @pytest.mark.parametrize(
     "kw, exc, name",
     [
-        (dict(start=-0.1), ValueError, "start"),
-        (dict(start=1.5), ValueError, "start"),
-        (dict(end=1.5), ValueError, "end"),
-        (dict(start=0.6, end=0.5), ValueError, "end"),
-        (dict(increment=-1e-6), ValueError, "increment"),
-        (dict(increment=float("nan")), ValueError, "increment"),
-        (dict(start="0.4"), TypeError, "start"),
+        (dict(beta0=-0.1), ValueError, r"beta0 must be a finite real number in \[0, 1\]"),
+        (dict(beta0=1.5), ValueError, r"beta0 .* in \[0, 1\]"),
+        (dict(end=1.5), ValueError, r"end .* in \[0.4, 1\]"),
+        (dict(beta0=0.6, end=0.5), ValueError, r"end .* in \[0.6, 1\]"),
+        (dict(beta_increment=-1e-6), ValueError, "beta_increment .* >= 0"),
+        (dict(beta_increment=float("nan")), ValueError, "beta_increment .* >= 0"),
+        (dict(beta0="0.4"), TypeError, "beta0"),
     ],
 )
 def test_beta_schedule_rejects(kw, exc, name):
     with pytest.raises(exc, match=name):
         BetaSchedule(**kw)
+
+
+def test_beta_schedule_old_keywords_warn_and_mean_the_same():
+    with pytest.warns(DeprecationWarning, match="beta0"):
+        old = BetaSchedule(start=0.5, end=0.9)
+    with pytest.warns(DeprecationWarning, match="beta_increment"):
+        old2 = BetaSchedule(increment=1e-3)
+    assert (old.beta0, old.end, old.start) == (0.5, 0.9, 0.5)
+    assert old2.beta_increment == old2.increment == 1e-3
+    with pytest.warns(DeprecationWarning), pytest.raises(ValueError, match="beta0"):
+        BetaSchedule(start=1.5)
+    assert BetaSchedule.from_config(ReplayConfig(beta0=0.3, beta_increment=0.1)).value(2) == 0.5
 
 
 def test_beta_value_rejects_bad_counts():

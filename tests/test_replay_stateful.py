@@ -108,7 +108,7 @@ class ReplayModel(RuleBasedStateMachine):
         b = self.r.sample_from_uniforms(np.array(u), beta)
         K = len(u)
         m = self.masses()
-        total = float(self.r._sums[1])
+        total = float(self.r.tree.sums[1])
         assert total == pytest.approx(math.fsum(m), rel=1e-12)
         prefix = [math.fsum(m[:j]) for j in range(self.size + 1)]
         tol = 1e-9 * total
@@ -171,7 +171,7 @@ class ReplayModel(RuleBasedStateMachine):
         pairs = data.draw(st.lists(pair, min_size=k, max_size=k))
         a = np.array([i for i, _ in pairs], np.int64)
         b = np.array([j for _, j in pairs], np.int64)
-        self.r._apply_swaps(a, b)
+        self.r.swap_experiences(a, b)
         for i, j in pairs:
             if i == j:
                 continue
@@ -192,13 +192,13 @@ class ReplayModel(RuleBasedStateMachine):
     @invariant()
     def priorities_and_leaves_agree(self):
         assert self.r.priorities().tolist() == self.p[: self.size]
-        size = self.r._tsize
-        leaves = self.r._sums[size : 2 * size]
+        size = self.r.tree.size
+        leaves = self.r.tree.sums[size : 2 * size]
         assert leaves.tolist() == [self.mass(j) for j in range(size)]  # padding holds 0
         left = np.arange(2, 2 * size, 2)
-        sums = self.r._sums
+        sums = self.r.tree.sums
         assert np.array_equal(sums[1:size], sums[left] + sums[left + 1])  # drift policy
-        mins = self.r._mins
+        mins = self.r.tree.mins
         if self.norm == "global" or self.replacement == "smallest":
             assert np.array_equal(mins[1:size], np.minimum(mins[left], mins[left + 1]))
             expect = [self.mass(j) if j < self.size else math.inf for j in range(size)]

@@ -49,9 +49,9 @@ def test_per_and_smallest():
 
 
 def test_per_cla_passes_its_options():
-    buf = make_replay("per+cla", 20, 3, 1, n_segments=4, C=2.0, phi=0.5, frozen_fraction=0.1)
+    buf = make_replay("per+cla", 20, 3, 1, n_segments=4, tanh_c=2.0, phi=0.5, frozen_fraction=0.1)
     assert type(buf) is ClassifiedReplay
-    assert (buf.n_segments, buf.C, buf.phi, buf.frozen_fraction) == (4, 2.0, 0.5, 0.1)
+    assert (buf.n_segments, buf.tanh_c, buf.phi, buf.frozen_fraction) == (4, 2.0, 0.5, 0.1)
     assert buf.n_frozen == 2 and buf.n_fresh == 10
 
 
@@ -92,3 +92,28 @@ def test_unknown_scheme_lists_the_valid_ones():
 def test_options_a_scheme_does_not_take_are_rejected(scheme, option):
     with pytest.raises(TypeError, match="accepts"):
         make_replay(scheme, 8, 2, 1, **{option: 1})
+
+
+def test_config_form_builds_the_same_buffer_as_the_keyword_form():
+    from refcla.replay.config import ReplayConfig
+
+    cfg = ReplayConfig(alpha=0.5, epsilon=1e-3, n_segments=4, tanh_c=2.0, phi=0.5)
+    for scheme in SCHEMES:
+        new = make_replay(scheme, 16, 3, 1, config=cfg, dtype=np.float32)
+        opts = {k: getattr(cfg, k) for k in scheme_options(scheme) if hasattr(cfg, k)}
+        old = make_replay(scheme, 16, 3, 1, dtype=np.float32, **opts)
+        assert type(new) is type(old) and new.state_dict().keys() == old.state_dict().keys()
+        assert new.alpha == (0.0 if scheme == "uniform" else 0.5) == old.alpha
+        assert new.epsilon == old.epsilon == 1e-3 and new.dtype == np.float32
+        if scheme == "per+cla":
+            assert (new.n_segments, new.tanh_c, new.phi) == (4, 2.0, 0.5)
+    with pytest.raises(TypeError, match="alpha"):
+        make_replay("per", 8, 2, 1, config=cfg, alpha=0.1)
+    with pytest.raises(TypeError, match="ReplayConfig"):
+        make_replay("per", 8, 2, 1, config={"alpha": 0.1})
+
+
+def test_old_option_c_warns_and_means_tanh_c():
+    with pytest.warns(DeprecationWarning, match="tanh_c"):
+        buf = make_replay("per+cla", 20, 3, 1, C=2.0)
+    assert buf.tanh_c == 2.0

@@ -1,15 +1,21 @@
 """The replay layer: the buffer D and everything the paper does to it.
 
-==========================  ==============================================================
-module                      owns
-==========================  ==============================================================
-``refcla.replay.sumtree``   the sum and min trees over the leaf masses p^α
-``refcla.replay.per``       PER: storage, κ, priorities, stratified sampling, IS weights, β
-``refcla.replay.cla``       CLA: Eq. (9), Alg. 2, Alg. 3, the frozen region, φ
-``refcla.replay.lifetime``  per-slot birth and swap count, lifetimes (Figs. 4–5)
-``refcla.replay.schemes``   scheme names -> buffers (``make_replay``)
-``refcla.replay.memory``    Eq. (10) and Table I, as arithmetic
-==========================  ==============================================================
+=============================  ===========================================================
+module                         owns
+=============================  ===========================================================
+``refcla.replay.config``       ``ReplayConfig``: every option, its default and its check
+``refcla.replay.sumtree``      the sum and min trees over the leaf masses p^α
+``refcla.replay.per_kernels``  PER kernels: write, fused sample, update, swap
+``refcla.replay.per``          ``PrioritizedReplay``: storage, κ, priorities, IS weights
+``refcla.replay.beta``         the β schedule (``BetaSchedule``)
+``refcla.replay.cla_kernels``  CLA kernels: Eq. (9), Alg. 2, Alg. 3, the frozen region
+``refcla.replay.cla``          ``ClassifiedReplay``, a ``PrioritizedReplay`` with CLA
+``refcla.replay.protocols``    ``ReplayBuffer`` / ``SegmentedReplay``: what a caller may ask
+``refcla.replay.state``        checkpoint states read back, checked
+``refcla.replay.lifetime``     per-slot birth and swap count, lifetimes (Figs. 4–5)
+``refcla.replay.schemes``      scheme names -> buffers (``make_replay``)
+``refcla.replay.memory``       Eq. (10) and Table I, as arithmetic
+=============================  ===========================================================
 
 The layer knows nothing about networks or environments: TD errors come in as arrays,
 or through the function :meth:`ClassifiedReplay.segment` is given. The public names
@@ -25,8 +31,11 @@ import warnings
 #: public name -> the module that defines it
 _PUBLIC = {
     "Batch": "per",
-    "BetaSchedule": "per",
+    "BetaSchedule": "beta",
     "PrioritizedReplay": "per",
+    "ReplayConfig": "config",
+    "ReplayBuffer": "protocols",
+    "SegmentedReplay": "protocols",
     "ClassifiedReplay": "cla",
     "SumTree": "sumtree",
     "LifetimeTracker": "lifetime",

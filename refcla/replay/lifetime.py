@@ -22,6 +22,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from refcla.checks import check_int
+from refcla.replay.state import state_array, state_int, state_value
+
 __all__ = ["LifetimeTracker", "lifetime_swap", "lifetime_write"]
 
 #: Format tag of ``LifetimeTracker.state_dict``.
@@ -76,11 +79,7 @@ class LifetimeTracker:
     """
 
     def __init__(self, capacity: int) -> None:
-        if isinstance(capacity, bool) or not isinstance(capacity, int | np.integer):
-            raise TypeError(f"capacity must be an int >= 1, got {type(capacity).__name__}")
-        if capacity < 1:
-            raise ValueError(f"capacity must be >= 1, got {capacity}")
-        self.capacity = int(capacity)
+        self.capacity = check_int(capacity, "capacity", 1)
         #: Birth step of the experience in each slot (-1: empty slot).
         self.birth = np.full(self.capacity, -1, dtype=np.int64)
         #: Number of swaps the experience in each slot took part in.
@@ -164,19 +163,17 @@ class LifetimeTracker:
         self, state: dict[str, object], steps: int | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """Validate a :meth:`state_dict` for this tracker; return birth, swaps, records, count."""
-        from refcla.replay.per import _state_array, _state_int, _state_value
-
-        if _state_value(state, "format", "lifetime") != STATE_FORMAT:
+        if state_value(state, "format", "lifetime") != STATE_FORMAT:
             raise ValueError(f"lifetime state: format must be {STATE_FORMAT!r}")
         N = self.capacity
-        if _state_int(state, "capacity", "lifetime", 1) != N:
+        if state_int(state, "capacity", "lifetime", 1) != N:
             raise ValueError(f"lifetime state: capacity must be {N}, got {state['capacity']!r}")
-        birth = _state_array(state, "birth", "lifetime", np.int64, (N,))
-        swaps = _state_array(state, "swaps", "lifetime", np.int64, (N,))
-        records = _state_array(state, "records", "lifetime", np.int64, (4, None))
+        birth = state_array(state, "birth", "lifetime", np.int64, (N,))
+        swaps = state_array(state, "swaps", "lifetime", np.int64, (N,))
+        records = state_array(state, "records", "lifetime", np.int64, (4, None))
         if records.shape[1] < 1:
             raise ValueError("lifetime state: records must have at least one column")
-        n = _state_int(state, "n_records", "lifetime", 0, records.shape[1])
+        n = state_int(state, "n_records", "lifetime", 0, records.shape[1])
         hi = steps if steps is not None else np.iinfo(np.int64).max
         if birth.size and (birth.min() < -1 or birth.max() >= hi):
             raise ValueError(f"lifetime state: birth must lie in [-1, {hi})")

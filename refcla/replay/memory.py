@@ -38,7 +38,10 @@ from __future__ import annotations
 
 import json
 import math
-import sys
+
+from refcla.checks import check_choice, check_dtype, check_int
+from refcla.envs.tasks import TASKS
+from refcla.replay.config import ReplayConfig, n_fresh
 
 __all__ = [
     "SCHEME_NAMES",
@@ -52,10 +55,9 @@ __all__ = [
     "format_report",
 ]
 
-#: Observation and action sizes (obs_dim, act_dim) of the paper's tasks (Sec. III-A).
+#: Observation and action sizes (obs_dim, act_dim) of the tasks (``refcla.envs.tasks``).
 TASK_SHAPES: dict[str, tuple[int, int]] = {
-    "inverted_pendulum": (4, 1),
-    "inverted_double_pendulum": (11, 1),
+    name: (task.obs_dim, task.act_dim) for name, task in TASKS.items()
 }
 
 #: Bytes per double-precision word.
@@ -65,56 +67,9 @@ WORD_BYTES = 8
 #: import the buffers; a test keeps the two equal).
 SCHEME_NAMES = ("uniform", "per", "per+cla", "per+smallest")
 
-# Storage dtype spellings understood without NumPy (with NumPy loaded, ``np.dtype`` reads
-# the argument, as the buffers' constructors do).
-_DTYPE_NAMES = {
-    "float64": "float64",
-    "f8": "float64",
-    "<f8": "float64",
-    "d": "float64",
-    "double": "float64",
-    "float32": "float32",
-    "f4": "float32",
-    "<f4": "float32",
-    "f": "float32",
-    "single": "float32",
-}
+#: The replay defaults (S, φ) come from ``ReplayConfig``.
+_DEFAULTS = ReplayConfig()
 _ITEMSIZE = {"float64": 8, "float32": 4}
-
-
-def _numpy_types(kind: str) -> tuple[type, ...]:
-    """NumPy's integer or floating scalar types if NumPy is already loaded, else ()."""
-    np = sys.modules.get("numpy")
-    if np is None:  # a NumPy scalar cannot exist without NumPy loaded
-        return ()
-    return (np.integer,) if kind == "int" else (np.integer, np.floating)
-
-
-def _check_int(name: str, v: object, low: int) -> int:
-    if isinstance(v, bool) or not isinstance(v, (int, *_numpy_types("int"))):
-        raise TypeError(f"{name} must be an int >= {low}, got {type(v).__name__}")
-    if v < low:
-        raise ValueError(f"{name} must be >= {low}, got {v}")
-    return int(v)
-
-
-def _dtype_name(dtype: object) -> str:
-    """``"float64"`` or ``"float32"``; the errors of the buffers' constructors otherwise."""
-    np = sys.modules.get("numpy")
-    if np is not None:
-        try:
-            name = np.dtype(dtype).name
-        except TypeError as exc:
-            raise TypeError(f"dtype must be np.float64 or np.float32, got {dtype!r}") from exc
-    elif dtype is float:
-        name = "float64"
-    elif isinstance(dtype, str) and dtype in _DTYPE_NAMES:
-        name = _DTYPE_NAMES[dtype]
-    else:
-        raise TypeError(f"dtype must be np.float64 or np.float32, got {dtype!r}")
-    if name not in _ITEMSIZE:
-        raise ValueError(f"dtype must be np.float64 or np.float32, got {name}")
-    return name
 
 
 def _check_task(task: object) -> tuple[int, int]:
@@ -123,9 +78,13 @@ def _check_task(task: object) -> tuple[int, int]:
     return TASK_SHAPES[task]  # type: ignore[index]
 
 
+def _check_scheme(scheme: object) -> str:
+    return check_choice(scheme, "scheme", SCHEME_NAMES)
+
+
 def record_words(obs_dim: int, act_dim: int) -> int:
     """Words per record (s, a, r, s'), without a done flag: ``2 obs_dim + act_dim + 1``."""
-    return 2 * _check_int("obs_dim", obs_dim, 1) + _check_int("act_dim", act_dim, 1) + 1
+    return 2 * check_int(obs_dim, "obs_dim", 1) + check_int(act_dim, "act_dim", 1) + 1
 
 
 def extra_words(capacity: int, n_segments: int) -> dict[str, float]:
@@ -133,8 +92,8 @@ def extra_words(capacity: int, n_segments: int) -> dict[str, float]:
 
     ``pointers`` = S·⌈log2 N⌉/64, ``lists`` = N, ``boundaries`` = S, and ``total``.
     """
-    N = _check_int("capacity", capacity, 1)
-    S = _check_int("n_segments", n_segments, 1)
+    N = check_int(capacity, "capacity", 1)
+    S = check_int(n_segments, "n_segments", 1)
     bits = (N - 1).bit_length()  # ceil(log2 N), exact for every N >= 1
     pointers = S * bits / 64
     return {
@@ -145,7 +104,7 @@ def extra_words(capacity: int, n_segments: int) -> dict[str, float]:
     }
 
 
-def equal_memory_capacity(task: str, capacity: int, n_segments: int = 16) -> int:
+def equal_memory_capacity(task: str, capacity: int, n_segments: int = _DEFAULTS.n_segments) -> int:
     """Table I: the PER capacity M whose memory equals PER + CLA at capacity N.
 
     M = (N·W + N_Extra) / W rounded to the nearest record (halves up).
@@ -166,8 +125,8 @@ def allocated_bytes(
     capacity: int,
     obs_dim: int,
     act_dim: int,
-    n_segments: int = 16,
-    phi: float = 1.0,
+    n_segments: int = _DEFAULTS.n_segments,
+    phi: float = _DEFAULTS.phi,
     dtype: object = "float64",
 ) -> dict[str, int]:
     """Bytes of the buffer ``make_replay`` builds, computed from its array shapes.
@@ -181,18 +140,17 @@ def allocated_bytes(
     8-byte) and ``lifetime_nbytes`` (the ``LifetimeTracker``: two int64 per slot and the
     4 x 64 record table, plus its 8-byte counter). Nothing is allocated.
     """
-    if scheme not in SCHEME_NAMES:
-        raise ValueError(f"unknown scheme {scheme!r}; valid schemes: {', '.join(SCHEME_NAMES)}")
-    N = _check_int("capacity", capacity, 1)
-    obs = _check_int("obs_dim", obs_dim, 1)
-    act = _check_int("act_dim", act_dim, 1)
-    S = _check_int("n_segments", n_segments, 1)
-    d = _ITEMSIZE[_dtype_name(dtype)]
+    _check_scheme(scheme)
+    N = check_int(capacity, "capacity", 1)
+    obs = check_int(obs_dim, "obs_dim", 1)
+    act = check_int(act_dim, "act_dim", 1)
+    S = check_int(n_segments, "n_segments", 1)
+    d = _ITEMSIZE[check_dtype(dtype)]
     T = _tree_leaves(N)
     trees = 2 if scheme == "per+smallest" else 1  # the min tree only for "smallest"
     nbytes = N * (2 * obs + act + 1) * d + N + 8 * N + trees * 16 * T
     if scheme == "per+cla":
-        n = max(1, int(math.floor(phi * N + 0.5)))
+        n = n_fresh(N, phi)
         nbytes += 8 * (4 * S + 3 * N + n + 8 * 64 + 4)
     return {"nbytes": nbytes, "lifetime_nbytes": 16 * N + 4 * 64 * 8 + 8}
 
@@ -201,8 +159,8 @@ def memory_report(
     task: str,
     scheme: str,
     capacity: int,
-    n_segments: int = 16,
-    phi: float = 1.0,
+    n_segments: int = _DEFAULTS.n_segments,
+    phi: float = _DEFAULTS.phi,
     dtype: object = "float64",
 ) -> dict:
     """Eq. (10) and Table I for one buffer, and the bytes refcla allocates for it.
@@ -234,14 +192,10 @@ def memory_report(
         computed by ``allocated_bytes`` (no buffer is built).
     """
     obs_dim, act_dim = _check_task(task)
-    if scheme not in SCHEME_NAMES:
-        raise ValueError(f"unknown scheme {scheme!r}; valid schemes: {', '.join(SCHEME_NAMES)}")
-    N = _check_int("capacity", capacity, 1)
-    S = _check_int("n_segments", n_segments, 1)
-    if isinstance(phi, bool) or not isinstance(phi, (int, float, *_numpy_types("real"))):
-        raise TypeError(f"phi must be a real number in (0, 1], got {type(phi).__name__}")
-    if not 0.0 < phi <= 1.0:
-        raise ValueError(f"phi must lie in (0, 1], got {phi}")
+    _check_scheme(scheme)
+    N = check_int(capacity, "capacity", 1)
+    S = check_int(n_segments, "n_segments", 1)
+    phi = ReplayConfig(phi=phi).phi  # the one φ check
     W = record_words(obs_dim, act_dim)
     cla = scheme == "per+cla"
     if cla:
@@ -253,7 +207,7 @@ def memory_report(
     total_bytes = total_words * WORD_BYTES
     M = int(math.floor(total_words / W + 0.5))
     if cla:
-        n = max(1, int(math.floor(phi * N + 0.5)))
+        n = n_fresh(N, phi)
         table = {
             "period_steps": N,
             "memory_transitions": N + extra["total"] / W,
@@ -269,7 +223,7 @@ def memory_report(
             "sorted_elements": N if scheme != "uniform" else 0,
             "listed_elements": 0,
         }
-    dtype_name = _dtype_name(dtype)
+    dtype_name = check_dtype(dtype)
     allocated = allocated_bytes(scheme, N, obs_dim, act_dim, S, float(phi), dtype_name)
     return {
         "task": task,

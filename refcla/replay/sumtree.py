@@ -57,6 +57,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from refcla.checks import check_bool, check_int
+
 __all__ = [
     "SumTree",
     "tree_size",
@@ -276,17 +278,19 @@ class SumTree:
     ----------
     capacity:
         Number of leaves, ``>= 1``.
+    min_tree:
+        Keep the min tree (default). Without it ``mins`` is an empty array, which the
+        kernels read as "no min tree"; ``min`` and ``argmin`` then raise.
     """
 
-    def __init__(self, capacity: int) -> None:
-        if isinstance(capacity, bool) or not isinstance(capacity, int | np.integer):
-            raise TypeError(f"capacity must be an int >= 1, got {type(capacity).__name__}")
-        if capacity < 1:
-            raise ValueError(f"capacity must be >= 1, got {capacity}")
-        self.capacity = int(capacity)
+    def __init__(self, capacity: int, min_tree: bool = True) -> None:
+        self.capacity = check_int(capacity, "capacity", 1)
         self.size = tree_size(self.capacity)
         self.sums = np.zeros(2 * self.size, dtype=np.float64)
-        self.mins = np.full(2 * self.size, np.inf, dtype=np.float64)
+        if check_bool(min_tree, "min_tree"):
+            self.mins = np.full(2 * self.size, np.inf, dtype=np.float64)
+        else:
+            self.mins = np.empty(0, dtype=np.float64)
 
     @property
     def leaves(self) -> np.ndarray:
@@ -319,8 +323,18 @@ class SumTree:
         """Return the sum of all leaves (the root)."""
         return float(self.sums[1])
 
+    @property
+    def has_min_tree(self) -> bool:
+        """True when the min tree is kept (``min_tree=True``)."""
+        return self.mins.shape[0] > 0
+
+    def _require_min_tree(self) -> None:
+        if not self.has_min_tree:
+            raise ValueError("this SumTree keeps no min tree (min_tree=False)")
+
     def min(self) -> float:
         """Return the smallest leaf that was set (``inf`` if none was)."""
+        self._require_min_tree()
         return float(self.mins[1])
 
     def argmin(self) -> int:
@@ -328,8 +342,13 @@ class SumTree:
 
         With sequential writes the leaves that were set are the first ``n_filled``.
         """
+        self._require_min_tree()
         if not np.isfinite(self.mins[1]):
             raise ValueError("argmin of an empty tree: set at least one leaf first")
+        return self.argmin_unchecked()
+
+    def argmin_unchecked(self) -> int:
+        """``argmin`` for a caller that knows the min tree exists and a leaf is set."""
         return int(tree_argmin(self.mins, self.size))
 
     def find(self, queries: object) -> np.ndarray:
@@ -352,7 +371,11 @@ class SumTree:
         ib = _as_addresses(b, self.capacity, "b")
         if ia.shape != ib.shape:
             raise ValueError(f"a and b must have the same length, got {ia.size} and {ib.size}")
-        tree_swap(self.sums, self.mins, self.size, ia, ib)
+        self.swap_unchecked(ia, ib)
+
+    def swap_unchecked(self, a: np.ndarray, b: np.ndarray) -> None:
+        """``swap`` for valid int64 addresses of equal length (the caller checked them)."""
+        tree_swap(self.sums, self.mins, self.size, a, b)
 
     def rebuild(self) -> None:
         """Recompute every internal node from the leaves."""

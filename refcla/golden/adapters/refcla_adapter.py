@@ -11,25 +11,21 @@ address to write, so the frozen region is ``κ, κ+1, …, κ+F−1 (mod N)``.
 
 from __future__ import annotations
 
-import inspect
 from typing import Any
 
 import numpy as np
 
-__all__ = ["RefclaAdapter", "OUTCOME_NAMES"]
-
-#: Names of the per-sample outcomes of Alg. 3 in the golden files.
-OUTCOME_NAMES = {1: "swapped", 2: "no_partner", 3: "sample_frozen", 4: "self"}
+__all__ = ["RefclaAdapter"]
 
 
-def _kernel_takes_tally() -> bool:
-    from refcla.replay.cla import classification_swap
+def __getattr__(name: str) -> object:
+    # OUTCOME_NAMES (the golden names of Alg. 3's outcomes) lives with the kernel; it is
+    # loaded on first use so that importing the adapter does not load Numba.
+    if name == "OUTCOME_NAMES":
+        from refcla.replay.cla_kernels import OUTCOME_NAMES
 
-    fn = getattr(classification_swap, "py_func", classification_swap)
-    return "tally" in inspect.signature(fn).parameters
-
-
-_KERNEL_TAKES_TALLY = _kernel_takes_tally()
+        return OUTCOME_NAMES
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _i64(x: Any) -> np.ndarray:
@@ -141,9 +137,9 @@ class RefclaAdapter:
 
         Returns ``beta`` (float64, one per entry of ``n_batches``).
         """
-        from refcla.replay.per import BetaSchedule
+        from refcla.replay.beta import BetaSchedule
 
-        sched = BetaSchedule(start=float(start), increment=float(increment), end=float(end))
+        sched = BetaSchedule(float(start), float(increment), float(end))
         return {"beta": np.array([sched.value(int(n)) for n in _i64(n_batches)])}
 
     def replay_writes(
@@ -194,7 +190,7 @@ class RefclaAdapter:
         Returns ``F`` (float64, n), ``rank_segment`` (``min(S-1, floor(S·F(i)))``) and
         ``sizes`` (ranks per segment, length S).
         """
-        from refcla.replay.cla import segment_ranks, segment_sizes, tanh_cdf
+        from refcla.replay.cla_kernels import segment_ranks, segment_sizes, tanh_cdf
 
         F = np.array([tanh_cdf(i, int(n), float(C)) for i in range(int(n))], dtype=np.float64)
         return {
@@ -217,17 +213,20 @@ class RefclaAdapter:
         Returns ``n_fresh``, ``lower_bounds`` (S), ``lengths`` (L_s, S), ``lists``
         (List_0, …, List_{S-1} concatenated, N) and ``segment_of`` (N).
         """
-        from refcla.replay.cla import n_fresh, segment_ranks, segmentation
+        from refcla.replay.cla_kernels import segment_ranks, segmentation
+        from refcla.replay.config import n_fresh
 
         values = _f64(td_abs)
         N = values.size
         S = int(n_segments)
         n = n_fresh(N, float(phi))
         ranks = segment_ranks(n, S, float(C))
-        seg_of, lb, lengths, _starts, lists = segmentation(values, n, int(kappa), ranks, S)
+        seg_of, lower_bounds, lengths, _starts, lists = segmentation(
+            values, n, int(kappa), ranks, S
+        )
         return {
             "n_fresh": n,
-            "lower_bounds": lb,
+            "lower_bounds": lower_bounds,
             "lengths": lengths,
             "lists": lists,
             "segment_of": seg_of,
@@ -262,14 +261,15 @@ class RefclaAdapter:
         ``sample_frozen`` or ``self``), ``swaps`` (rows ``[addr_i, addr_cla]`` in order),
         ``s_ptr`` and ``contents_after``.
         """
-        from refcla.replay.cla import classification_swap, n_frozen
+        from refcla.replay import cla_kernels as k
+        from refcla.replay.config import n_frozen
 
         N = int(capacity)
-        lb = _f64(lower_bounds)
-        lens = _i64(lengths)
-        lst = _i64(lists)
-        starts = np.zeros_like(lens)
-        starts[1:] = np.cumsum(lens)[:-1]
+        lower_bounds = _f64(lower_bounds)
+        lengths = _i64(lengths)
+        lists = _i64(lists)
+        starts = np.zeros_like(lengths)
+        starts[1:] = np.cumsum(lengths)[:-1]
         ptr = _i64(s_ptr).copy()
         cont = _i64(contents).copy()
         frozen = n_frozen(N, float(frozen_fraction))
@@ -281,34 +281,35 @@ class RefclaAdapter:
             before = cont.copy()
             addrs = _i64(step["addresses"])
             td = _f64(step["td_abs"])
-            out = np.zeros((8, max(1, addrs.size)), dtype=np.int64)
-            args = [
-                addrs,
-                td,
-                lb,
-                starts,
-                lens,
-                lst,
-                ptr,
-                self._kappa(step),
-                frozen,
-                -1,
-                out,
-                occupant,
-            ]
-            if _KERNEL_TAKES_TALLY:
-                args.append(np.zeros(4, dtype=np.int64))
-            n = int(classification_swap(*args)[0])
-            swaps = out[:2, :n].T.copy()
+            K = addrs.size
+            out = np.zeros((k.N_ROWS, max(1, K)), dtype=np.int64)
+            n = int(
+                k.classification_swap(
+                    addrs,
+                    td,
+                    lower_bounds,
+                    starts,
+                    lengths,
+                    lists,
+                    ptr,
+                    self._kappa(step),
+                    frozen,
+                    -1,
+                    out,
+                    occupant,
+                    np.zeros(k.N_TALLIES, dtype=np.int64),
+                )[0]
+            )
+            swaps = np.stack([out[k.ROW_SWAP_A, :n], out[k.ROW_SWAP_B, :n]], axis=1)
             for a, b in swaps:
                 cont[a], cont[b] = cont[b], cont[a]
             records.append(
                 {
                     "contents_before": before,
-                    "classes": out[4, : addrs.size].copy(),
-                    "skips": out[5, : addrs.size].copy(),
-                    "acted_at": out[2, : addrs.size].copy(),
-                    "outcomes": [OUTCOME_NAMES[int(c)] for c in out[3, : addrs.size]],
+                    "classes": out[k.ROW_SEGMENT, :K].copy(),
+                    "skips": out[k.ROW_SKIPS, :K].copy(),
+                    "acted_at": out[k.ROW_ACTED_AT, :K].copy(),
+                    "outcomes": [k.OUTCOME_NAMES[int(c)] for c in out[k.ROW_OUTCOME, :K]],
                     "swaps": swaps.reshape(n, 2),
                     "s_ptr": ptr.copy(),
                     "contents_after": cont.copy(),
