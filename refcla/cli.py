@@ -1,4 +1,4 @@
-"""The ``refcla`` command line: ``refcla train | sweep | golden | memory | bench``.
+"""The ``refcla`` command line: ``refcla train | sweep | golden | conformance | memory``.
 
 The parser is built from the standard library only, and each sub-command imports
 its implementation when it runs, so ``refcla --help`` and ``refcla --version``
@@ -19,10 +19,16 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from refcla import __version__
+from refcla.envs import tasks
+from refcla.replay.config import ReplayConfig
+from refcla.replay.memory import SCHEME_NAMES
 
-TASKS = ("inverted_pendulum", "inverted_double_pendulum")
-ALL_TASKS = TASKS + ("cartpole:balance", "cartpole:balance_sparse", "cartpole:two_poles")
-SCHEMES = ("uniform", "per", "per+cla", "per+smallest")
+# The choices come from the task table and the replay layer's scheme names, both free of
+# NumPy, so that ``refcla --help`` stays light (refcla.replay.schemes would load kernels).
+#: The paper's tasks (``refcla memory``), every task (``refcla train``), the schemes.
+TASKS = tasks.PAPER_TASKS
+ALL_TASKS = tasks.TASK_NAMES
+SCHEMES = SCHEME_NAMES
 
 #: Exit codes of every ``refcla`` command (decision CK9).
 EXIT_CODES = {
@@ -35,10 +41,10 @@ EXIT_CODES = {
 
 _EPILOG = "exit codes:\n" + "\n".join(f"  {code:<4} {text}" for code, text in EXIT_CODES.items())
 
-#: The train flags that define a run's identity: with --resume they must match the
-#: checkpoint (only --steps may change; decision CK3).
 #: Commands whose BLAS work runs on one thread (decision T11); a training run sets its own.
 _ONE_BLAS_THREAD = ("golden", "conformance")
+#: The train flags that define a run's identity: with --resume they must match the
+#: checkpoint (only --steps may change; decision CK3).
 _IDENTITY_FLAGS = ("task", "scheme", "capacity", "seed", "phi", "dtype", "threads")
 
 
@@ -61,15 +67,6 @@ def _cmd_memory(args: argparse.Namespace) -> int:
     )
     print(memory.format_report(report, as_json=args.json))
     return 0
-
-
-def _parse_value(text: str) -> object:
-    import json
-
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
 
 
 def _read_config_file(name: str) -> dict:
@@ -98,6 +95,8 @@ def _read_config_file(name: str) -> dict:
 
 def _config_fields(args: argparse.Namespace) -> tuple[dict, dict]:
     """TrainConfig fields from --config, the named flags and --set; and the flag of each."""
+    from refcla.run.spec import parse_value
+
     fields: dict = {}
     source: dict = {}
     if args.config:
@@ -114,7 +113,7 @@ def _config_fields(args: argparse.Namespace) -> tuple[dict, dict]:
         if not sep or not key:
             raise UsageError(f"--set expects KEY=VALUE, got {item!r}")
         key = key.replace("-", "_")
-        fields[key] = _parse_value(value)
+        fields[key] = parse_value(value)
         source[key] = f"--set {key}"
     return fields, source
 
@@ -164,13 +163,7 @@ def _check_out(out: Path, *, allow_existing: bool, overwrite: bool) -> list[Path
 
 def _resume(args: argparse.Namespace):
     """The trainer and output folder of ``refcla train --resume``."""
-    from refcla.run.train import (
-        _FLOAT_FIELDS,
-        CheckpointError,
-        TrainConfig,
-        Trainer,
-        load_checkpoint,
-    )
+    from refcla.run.train import CheckpointError, TrainConfig, Trainer, load_checkpoint
 
     if args.overwrite:
         raise UsageError("--overwrite cannot be combined with --resume")
@@ -189,18 +182,17 @@ def _resume(args: argparse.Namespace):
         current = TrainConfig.from_dict(saved)
     except (TypeError, ValueError) as exc:
         raise CheckpointError(f"{ck} holds an invalid config: {exc}") from exc
-    TrainConfig.from_dict({**saved, **fields}).validate()  # names a bad field first
-
-    def canon(key: str, value: object, cfg: TrainConfig) -> object:
-        if key == "capacity":
-            return TrainConfig(task=cfg.task, capacity=value).resolved_capacity()
-        if key in _FLOAT_FIELDS and value is not None:
-            return float(value)
-        return tuple(value) if key == "hidden" else value
-
+    wanted = TrainConfig.from_dict({**saved, **fields})  # names a bad field first
+    have_all, want_all = current.to_dict(), wanted.to_dict()
     for key, value in fields.items():
-        have = getattr(current, key)
-        if canon(key, value, current) != canon(key, have, current):
+        if key == "notes":
+            continue
+        have = have_all[key]
+        if key == "capacity":
+            same = wanted.resolved_capacity() == current.resolved_capacity()
+        else:
+            same = want_all[key] == have
+        if not same:
             raise UsageError(
                 f"{source[key]} ({value!r}) would change the run being resumed "
                 f"({key} = {have!r} in {ck}); only --steps may change with --resume"
@@ -228,7 +220,6 @@ def _cmd_train(args: argparse.Namespace) -> int:
     else:
         fields, _ = _config_fields(args)
         config = TrainConfig.from_dict(fields)
-        config.validate()
         out = Path(args.out) if args.out else Path("runs") / config.run_name()
         clear = _check_out(out, allow_existing=False, overwrite=args.overwrite)
         trainer = Trainer(config)  # allocates; fails before anything is written
@@ -310,10 +301,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("memory", help="Eq. (10) and Table I memory accounting")
-    p.add_argument("--task", choices=TASKS, default="inverted_double_pendulum")
+    task = "inverted_double_pendulum"
+    p.add_argument("--task", choices=TASKS, default=task)
     p.add_argument("--scheme", choices=SCHEMES, default="per+cla")
-    p.add_argument("--capacity", type=int, default=669, help="buffer size N (or M for PER)")
-    p.add_argument("--segments", type=int, default=16, help="number of segments S")
+    p.add_argument(
+        "--capacity",
+        type=int,
+        default=tasks.TASKS[task].default_capacity,
+        help="buffer size N (or M for PER)",
+    )
+    p.add_argument(
+        "--segments", type=int, default=ReplayConfig().n_segments, help="number of segments S"
+    )
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_memory)
 

@@ -27,6 +27,8 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator
 
+from refcla.checks import check_int
+
 __all__ = ["DEFAULT_THREADS", "blas_threads", "check_threads", "current_blas_threads"]
 
 #: BLAS threads refcla uses by default: one, so that bits never depend on the machine.
@@ -35,13 +37,7 @@ DEFAULT_THREADS = 1
 
 def check_threads(threads: object, name: str = "threads") -> int | None:
     """Return ``threads`` if it is ``None`` (leave BLAS alone) or an int >= 1, else raise."""
-    if threads is None:
-        return None
-    if isinstance(threads, bool) or not isinstance(threads, int):
-        raise TypeError(f"{name} must be an int >= 1 or None, got {threads!r}")
-    if threads < 1:
-        raise ValueError(f"{name} must be an int >= 1 or None, got {threads!r}")
-    return threads
+    return check_int(threads, name, 1, allow_none=True)
 
 
 @contextlib.contextmanager

@@ -43,7 +43,7 @@ def snapshot(root: pathlib.Path) -> dict:
 @pytest.fixture(scope="module")
 def checkpoint_bytes(tmp_path_factory) -> bytes:
     out = tmp_path_factory.mktemp("ck")
-    cfg = TrainConfig(
+    cfg = TrainConfig.flat(
         capacity=60,
         steps=200,
         warmup=20,
@@ -290,13 +290,12 @@ def test_os_errors_while_creating_the_run_folder(case, tmp_path, capsys, monkeyp
 
 
 def test_memory_error_at_allocation_is_one_line(tmp_path, capsys, monkeypatch):
-    import refcla.replay.schemes
     import refcla.run.train
 
     def make_replay(*a, **kw):
         raise MemoryError("Unable to allocate 7.28 TiB for an array with shape (10**12, 4)")
 
-    monkeypatch.setattr(refcla.replay.schemes, "make_replay", make_replay)
+    monkeypatch.setattr(refcla.run.train, "make_replay", make_replay)
     argv = ["train", "--steps", "30", "--capacity", "40", "--out", str(tmp_path / "r"), *FAST]
     before = snapshot(tmp_path)
     assert main(argv) == 2

@@ -11,6 +11,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -19,7 +20,8 @@ from refcla.cli import main
 from refcla.replay import memory
 from refcla.run import sweep
 
-SYNTHETIC = "refcla.run.sweep:synthetic_run"
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # validation.synthetic_run
+SYNTHETIC = "validation.synthetic_run:synthetic_run"
 IDP = "inverted_double_pendulum"
 
 

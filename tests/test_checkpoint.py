@@ -42,7 +42,7 @@ def small_config(**kw) -> TrainConfig:
         seed=5,
     )
     base.update(kw)
-    return TrainConfig(**base)
+    return TrainConfig.flat(**base)
 
 
 def _write_raw(path: Path, body: bytes) -> None:

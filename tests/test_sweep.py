@@ -1,6 +1,6 @@
 """The sweep runner: spec checking, grid expansion, resumption, retries, tables, backends.
 
-The runs here use ``refcla.run.sweep.synthetic_run`` (or small run functions defined below),
+The runs here use ``validation.synthetic_run`` (or small run functions defined below),
 which write the files of a training run in milliseconds, so these tests exercise the
 runner, not the training loop.
 """
@@ -22,7 +22,11 @@ import pytest
 
 from refcla.run import sweep
 
-SYNTHETIC = "refcla.run.sweep:synthetic_run"
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # the repository root: validation.synthetic_run (spawn inherits)
+from validation.synthetic_run import synthetic_run  # noqa: E402
+
+SYNTHETIC = "validation.synthetic_run:synthetic_run"
 
 
 def _spec(**extra) -> dict:
@@ -51,7 +55,7 @@ def fail_first_attempt(config: dict, out: str) -> dict:
     if not marker.exists():
         marker.write_text("1")
         raise RuntimeError("first attempt fails on purpose")
-    return sweep.synthetic_run(config, out)
+    return synthetic_run(config, out)
 
 
 def always_fail(config: dict, out: str) -> dict:
@@ -64,12 +68,12 @@ def die_first_attempt(config: dict, out: str) -> dict:
     if not marker.exists():
         marker.write_text("1")
         os._exit(17)
-    return sweep.synthetic_run(config, out)
+    return synthetic_run(config, out)
 
 
 def report_environment(config: dict, out: str) -> dict:
     """Record the BLAS thread variables the worker started with."""
-    summary = sweep.synthetic_run(config, out)
+    summary = synthetic_run(config, out)
     summary["env"] = {k: os.environ.get(k) for k in sweep.BLAS_ENV}
     summary["numpy_loaded_before_run"] = "numpy" in sys.modules
     Path(out, "summary.json").write_text(json.dumps(summary))
@@ -352,7 +356,8 @@ def _slow_sweep(tmp_path: Path, runs: int, sleep: float) -> tuple[Path, Path]:
 def _start_sweep(path: Path, out: Path) -> subprocess.Popen:
     args = [sys.executable, "-m", "refcla", "sweep", str(path), "--out", str(out)]
     args += ["--jobs", "1", "--retries", "0", "--no-progress"]
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), *sys.path]))
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     deadline = time.monotonic() + 120
     while not list(out.glob("runs/*/config.json")):  # the first run has started
         if proc.poll() is not None:
@@ -364,7 +369,7 @@ def _start_sweep(path: Path, out: Path) -> subprocess.Popen:
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 def test_killing_the_sweep_parent_kills_its_workers(tmp_path):
-    """Issue 12 §3: an orphaned worker kept training and started the next queued run."""
+    """An orphaned worker must not train on and start the next queued run."""
     path, out = _slow_sweep(tmp_path, runs=3, sleep=4.0)
     proc = _start_sweep(path, out)
     family = _children(proc.pid)
@@ -532,3 +537,13 @@ def test_a_tiny_real_training_sweep(tmp_path):
     assert list(tmp_path.glob(f"runs/*/{CHECKPOINT_NAME}")) == []
     assert len(list(tmp_path.glob("runs/*/.lock"))) == 2
     assert sum(int(r["episodes"]) for r in rows) == len(_rows(tmp_path / "episodes.csv"))
+
+
+def test_run_ids_keep_their_hashes_across_moves():
+    """The run function's old and new places hash alike; committed folders keep their ids."""
+    config = {"task": "inverted_pendulum", "scheme": "per", "capacity": 100, "phi": 1.0}
+    config.update(seed=0, steps=300)
+    assert sweep.run_id(config, SYNTHETIC) == "ip-per-N100-phi1-s0-9667ceba"
+    assert sweep.run_id(config) == "ip-per-N100-phi1-s0-35957487"
+    old = sweep.resolve_spec(_spec(run="refcla.run.sweep:synthetic_run"))
+    assert old["run"] == SYNTHETIC

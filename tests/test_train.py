@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
+from refcla.agent.config import AgentConfig, NoiseConfig
+from refcla.replay.config import DEFAULT_C, ReplayConfig
 from refcla.run.train import (
     CheckpointError,
     DivergenceError,
@@ -32,7 +35,7 @@ def small_config(**kw) -> TrainConfig:
         seed=3,
     )
     base.update(kw)
-    return TrainConfig(**base)
+    return TrainConfig.flat(**base)
 
 
 def test_outputs_written(tmp_path):
@@ -138,11 +141,10 @@ def test_divergence_stops_with_step_and_keeps_checkpoint(tmp_path):
     original = trainer.agent.update
 
     def update(batch, weights):
-        td = original(batch, weights)
+        # DDPG.update checks its TD errors and raises (the Trainer does not re-check).
         if trainer.t >= 700:
-            td = td.copy()
-            td[0] = np.nan
-        return td
+            raise FloatingPointError("non-finite td_errors")
+        return original(batch, weights)
 
     trainer.agent.update = update
     with pytest.raises(DivergenceError, match="step 700"):
@@ -157,11 +159,15 @@ def test_divergence_stops_with_step_and_keeps_checkpoint(tmp_path):
 
 def test_config_validation():
     with pytest.raises(ValueError, match="task"):
-        TrainConfig(task="nope").validate()
+        TrainConfig(task="nope")
     with pytest.raises(ValueError, match="scheme"):
-        TrainConfig(scheme="fifo").validate()
+        TrainConfig(scheme="fifo")
+    with pytest.raises(ValueError, match=r"phi must be a finite real number in \(0, 1\]"):
+        TrainConfig(replay=ReplayConfig(phi=0.0))
     with pytest.raises(ValueError, match="phi"):
-        TrainConfig(phi=0.0).validate()
+        TrainConfig.flat(phi=0.0)
+    with pytest.raises(TypeError, match="replay must be a ReplayConfig"):
+        TrainConfig(replay={"phi": 0.5})
     with pytest.raises(ValueError, match="unknown"):
         TrainConfig.from_dict({"stepz": 3})
     c = small_config()
@@ -227,31 +233,52 @@ def test_explore_until_stops_swaps(tmp_path):
 )
 def test_validate_checks_types_exactly_and_names_the_field(field, value, exc):
     with pytest.raises(exc, match=field.replace("hidden", r"hidden(\[\d\])?")):
-        small_config(**{field: value}).validate()
+        small_config(**{field: value})
 
 
 def test_validate_accepts_ints_for_float_fields_and_none_where_allowed():
-    small_config(gamma=1, tau=1, phi=1, ou_dt=None, tanh_c=None, capacity=None).validate()
-    small_config(hidden=[8, 8]).validate()
+    small_config(gamma=1, tau=1, phi=1, capacity=None, explore_until=None, threads=None)
+    assert small_config(hidden=[8, 8]).agent.hidden == (8, 8)
+
+
+def test_null_tanh_c_of_an_old_file_is_the_default_and_null_ou_dt_is_refused():
+    assert small_config(tanh_c=None).replay.tanh_c == DEFAULT_C
+    with pytest.raises(TypeError, match=r"ou_dt must be a finite real number > 0.*0\.01"):
+        small_config(ou_dt=None)
+
+
+def test_flat_and_layered_construction_agree():
+    layered = TrainConfig(steps=10, replay=ReplayConfig(phi=0.5), agent=AgentConfig(gamma=0.9))
+    flat = TrainConfig.flat(steps=10, phi=0.5, gamma=0.9)
+    assert layered == flat
+    assert flat.to_dict()["phi"] == 0.5 and flat.to_dict()["gamma"] == 0.9
+    assert flat.replace(steps=20).steps == 20 and flat.replace(steps=20).replay.phi == 0.5
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        flat.steps = 3
+
+
+def test_to_dict_is_flat_with_every_field_of_every_layer():
+    keys = set(TrainConfig().to_dict())
+    layers = set(ReplayConfig.field_names()) | set(AgentConfig.field_names())
+    layers |= set(NoiseConfig.field_names())
+    assert layers <= keys
+    assert keys - layers == set(TrainConfig.run_field_names())
 
 
 def test_from_dict_does_not_coerce():
-    c = TrainConfig.from_dict({"hidden": [16.0, 16]})
-    assert c.hidden == (16.0, 16)
     with pytest.raises(TypeError, match=r"hidden\[0\]"):
-        c.validate()
+        TrainConfig.from_dict({"hidden": [16.0, 16]})
     with pytest.raises(TypeError, match="JSON object"):
         TrainConfig.from_dict([1, 2])
 
 
 def test_batch_larger_than_the_buffer_is_an_error():
     with pytest.raises(ValueError, match=r"batch_size \(100\) must be <= capacity \(50\)"):
-        small_config(capacity=50, batch_size=100).validate()
+        small_config(capacity=50, batch_size=100)
 
 
 def test_a_run_without_updates_is_allowed_but_noted(tmp_path):
     cfg = small_config(steps=100, warmup=150)
-    cfg.validate()
     assert cfg.notes() and "no network update" in cfg.notes()[0]
     assert Trainer(cfg).run()["updates"] == 0
     assert small_config().notes() == []
@@ -262,13 +289,13 @@ def test_run_name_tells_configs_apart():
     assert base.run_name() == "inverted_pendulum-per+cla-N1000-seed0"
     assert TrainConfig(steps=10).run_name() == base.run_name()  # steps extend a run
     assert TrainConfig(capacity=1000).run_name() == base.run_name()
-    assert TrainConfig(phi=1).run_name() == base.run_name()
+    assert TrainConfig.flat(phi=1).run_name() == base.run_name()
     names = {
-        TrainConfig(**kw).run_name()
+        TrainConfig.flat(**kw).run_name()
         for kw in [{}, {"phi": 0.5}, {"phi": 0.25}, {"dtype": "float32"}, {"eval_every": 10}]
     }
     assert len(names) == 5
-    assert TrainConfig(phi=0.5).run_name().startswith("inverted_pendulum-per+cla-N1000-seed0-")
+    assert TrainConfig.flat(phi=0.5).run_name() == "inverted_pendulum-per+cla-N1000-seed0-b16b8fe5"
 
 
 def test_capacity_that_cannot_fit_is_refused_before_allocating():

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from refcla.envs.tasks import TASKS
+
 HERE = Path(__file__).resolve().parent
 #: Where the scripts write PNG and CSV (``$REFCLA_FIGURES`` overrides, e.g. in tests).
 FIGURES = Path(os.environ.get("REFCLA_FIGURES", HERE / "figures"))
@@ -24,10 +26,8 @@ FIGURES = Path(os.environ.get("REFCLA_FIGURES", HERE / "figures"))
 RESULTS = Path(os.environ.get("REFCLA_RESULTS", HERE / "results"))
 SWEEPS = HERE / "sweeps"
 
-TASK_TITLES = {
-    "inverted_pendulum": "Inverted Pendulum",
-    "inverted_double_pendulum": "Inverted Double Pendulum",
-}
+#: Plot titles of the tasks (from the task table).
+TASK_TITLES = {name: task.title for name, task in TASKS.items()}
 
 
 def pyplot():

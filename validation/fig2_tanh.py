@@ -16,11 +16,13 @@ import argparse
 import numpy as np
 from _common import FIGURES, pyplot, save, write_csv
 
+from refcla.replay.config import ReplayConfig
+
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--capacity", type=int, default=1000, help="N (paper: 1000)")
-    ap.add_argument("--segments", type=int, default=16, help="S (paper: 16)")
+    ap.add_argument("--segments", type=int, default=ReplayConfig().n_segments, help="S (paper: 16)")
     ap.add_argument("--C", type=float, nargs="+", default=[0.25, 0.5, 1.0, 2.0, 4.0])
     args = ap.parse_args(argv)
 

@@ -28,7 +28,7 @@ from _common import FIGURES, TASK_TITLES, pyplot, save, write_csv
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", default="inverted_double_pendulum")
-    ap.add_argument("--capacity", type=int, default=669, help="N (paper's IDP: 669)")
+    ap.add_argument("--capacity", type=int, default=None, help="N (default: the task's)")
     ap.add_argument("--steps", type=int, default=4000, help="training steps before the picture")
     ap.add_argument("--phi", type=float, default=1.0)
     ap.add_argument("--seed", type=int, default=0)
@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     from refcla.replay import cla
     from refcla.run.train import TrainConfig, Trainer
 
-    config = TrainConfig(
+    config = TrainConfig.flat(
         task=args.task,
         scheme="per+cla",
         capacity=args.capacity,

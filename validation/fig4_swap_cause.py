@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 from _common import FIGURES, done_runs, pyplot, results_dir, save, write_csv
 
+from refcla.replay.config import ReplayConfig
+
 PAPER = {"records": 265_156, "swaps": 13_966, "N": 1200, "K": 32}
 
 
@@ -35,13 +37,13 @@ def main(argv: list[str] | None = None) -> int:
     if not runs:
         raise SystemExit(f"no complete per+cla run in {folder}")
     causes, segments, steps = [], [], []
-    Ns, Ks, S = set(), set(), 16
+    Ns, Ks, S = set(), set(), ReplayConfig().n_segments
     for r in runs:
         rdir = folder / "runs" / r["run_id"]
         cfg = json.loads((rdir / "config.json").read_text())
         Ns.add(int(cfg["capacity"]))
         Ks.add(int(cfg.get("batch_size", 64)))
-        S = int(cfg.get("n_segments", 16))
+        S = int(cfg.get("n_segments", S))
         z = np.load(rdir / "lifetimes.npz")
         causes.append(z["boundary_cause"])
         segments.append(z["boundary_segment"])

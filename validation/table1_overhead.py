@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         # step (it has no period event), so it runs as long without filling M.
         fill = max(args.warmup, cap) if scheme == "per+cla" else args.warmup
         steps = fill + args.periods * N
-        config = TrainConfig(
+        config = TrainConfig.flat(
             task=args.task,
             scheme=scheme,
             capacity=cap,

@@ -9,37 +9,8 @@ and each point of it is one run of Algorithm 1 (``refcla.run.train``) with a
 ``TrainConfig`` built from the spec's shared ``config`` table, the grid's own ``config``
 table and the point's five coordinates, in that order of precedence.
 
-Spec files
-----------
-A spec is a small TOML file (Python >= 3.11 reads it with ``tomllib``) or the same
-structure as JSON (any Python)::
-
-    name = "fig6_ip"                     # results go to <out>/ ; default out: runs/sweeps/<name>
-    description = "Fig. 6 (a)"
-    seeds = 5                            # seeds 0..4 for grids that give none (or a list)
-    keep_checkpoints = false             # delete the checkpoint once a run is complete
-    run = "refcla.run.sweep:train_run"       # the run function, "module:function"
-
-    [config]                             # TrainConfig fields shared by every run
-    steps = 20000
-
-    [full]                               # applied by --full: the paper-sized sweep
-    seeds = 30
-    config = { steps = 100000 }          # merged into [config]
-    # grid = [...]                       # if given, replaces the [[grid]] list
-
-    [[grid]]
-    label = "PER M=10000"                # legend text of the figure scripts
-    task = "inverted_pendulum"           # a value or a list of values, for each axis
-    scheme = "per"
-    capacity = 10000                     # an int, or "equal:N" (PER at the memory of CLA at N)
-    phi = 1.0
-    config = { eval_every = 2000 }       # TrainConfig fields of this grid only
-
-``phi`` matters only to ``per+cla``; for every other scheme it is set to 1 and the
-duplicate points this creates are dropped. ``capacity = "equal:N"`` is the PER buffer
-size M whose memory matches PER+CLA at buffer size N, M ≈ N + N_Extra (Eq. (10),
-Table I), computed with ``refcla.replay.memory``.
+The spec format, the run ids and the grid expansion are in :mod:`refcla.run.spec`; the
+tidy tables in :mod:`refcla.run.tables`. This module runs the runs.
 
 Run identity and resumption
 ---------------------------
@@ -103,25 +74,40 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import csv
 import dataclasses
 import errno
-import hashlib
 import importlib
-import io
-import itertools
 import json
-import math
 import os
 import sys
 import tempfile
 import time
 import traceback
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
+from refcla.run.spec import (
+    DEFAULT_RUN,
+    Run,
+    config_hash,
+    equal_memory_capacity,
+    expand,
+    load_spec,
+    overrides,
+    resolve_spec,
+    run_id,
+    validate_runs,
+)
+from refcla.run.tables import collect, is_complete, write_atomic
+
+# Names of refcla.run.spec and refcla.run.tables stay importable from here (the 0.2 API).
 __all__ = [
     "BLAS_ENV",
+    "DEFAULT_RUN",
+    "config_hash",
+    "equal_memory_capacity",
+    "run_id",
+    "validate_runs",
     "Outcome",
     "Run",
     "RunLockedError",
@@ -135,347 +121,11 @@ __all__ = [
     "resolve_spec",
     "run_lock",
     "run_sweep",
-    "synthetic_run",
     "train_run",
 ]
 
 #: Thread limits every worker starts with: one BLAS thread per run.
 BLAS_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-
-#: The run function of a spec that names none.
-DEFAULT_RUN = "refcla.run.sweep:train_run"
-
-_TASK_ABBREVIATIONS = {"inverted_pendulum": "ip", "inverted_double_pendulum": "idp"}
-_AXES = ("task", "scheme", "capacity", "phi", "seed")
-_SPEC_KEYS = {
-    "name",
-    "description",
-    "seeds",
-    "keep_checkpoints",
-    "run",
-    "config",
-    "full",
-    "grid",
-}
-_GRID_KEYS = {"label", "config", *_AXES}
-_FULL_KEYS = {"seeds", "config", "grid"}
-_KEY_COLUMNS = ("run_id", "label", "task", "scheme", "capacity", "phi", "seed")
-_EPISODE_COLUMNS = ("episode", "step", "return", "length")
-_EVAL_COLUMNS = ("step", "mean_return", "min_return", "max_return")
-
-
-# --------------------------------------------------------------------------- spec
-
-
-def load_spec(path: str | os.PathLike) -> dict:
-    """Read a sweep spec from a ``.toml`` (Python >= 3.11) or ``.json`` file.
-
-    Returns the raw dict; :func:`resolve_spec` checks it. Every problem with the file is
-    one line naming it: ``FileNotFoundError`` when it does not exist, ``ValueError``
-    for anything else (an unknown suffix, a folder, unreadable or non-UTF-8 bytes,
-    malformed TOML/JSON with its line and column, a top level that is not a table, or
-    TOML on a Python without ``tomllib``).
-    """
-    path = Path(path)
-    if path.suffix not in (".json", ".toml"):
-        raise ValueError(f"spec {path}: must be a .toml or .json file, got {path.name!r}")
-    if path.is_dir():
-        raise ValueError(f"spec {path} is a folder, not a spec file")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise FileNotFoundError(errno.ENOENT, "no such spec file", str(path)) from None
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"spec {path} is not UTF-8 text ({exc.reason})") from None
-    except OSError as exc:
-        raise ValueError(f"spec {path}: {exc.strerror or exc}") from None
-    if path.suffix == ".json":
-        try:
-            spec = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"spec {path} is not valid JSON: {exc}") from None
-    else:
-        try:
-            import tomllib
-        except ImportError as exc:  # Python 3.10
-            raise ValueError(
-                f"{path}: TOML specs need Python >= 3.11 (tomllib); write the same "
-                "structure as a .json spec instead"
-            ) from exc
-        try:
-            spec = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"spec {path} is not valid TOML: {exc}") from None
-    if not isinstance(spec, dict):
-        raise ValueError(f"spec {path}: a spec must be a table/object at the top level")
-    spec.setdefault("name", path.stem)
-    return spec
-
-
-def _as_list(value: object) -> list:
-    return list(value) if isinstance(value, list | tuple) else [value]
-
-
-def _seed_list(value: object, where: str) -> list[int]:
-    if isinstance(value, bool):
-        raise ValueError(f"{where}: seeds must be a positive int or a list of ints")
-    if isinstance(value, int):
-        if value < 1:
-            raise ValueError(f"{where}: seeds must be >= 1, got {value}")
-        return list(range(value))
-    if (
-        isinstance(value, list)
-        and value
-        and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value)
-    ):
-        if len(set(value)) != len(value):
-            raise ValueError(f"{where}: seeds must not repeat, got {value}")
-        return list(value)
-    raise ValueError(f"{where}: seeds must be a positive int or a non-empty list of ints >= 0")
-
-
-def resolve_spec(
-    spec: dict,
-    *,
-    full: bool = False,
-    seeds: int | None = None,
-    overrides: dict | None = None,
-) -> dict:
-    """Check ``spec`` and apply ``--full`` (its ``[full]`` table), ``--seeds`` and ``--set``.
-
-    Returns a new, normalised spec: every axis is a list, ``seeds`` is a list of ints,
-    ``config`` a dict. Raises ``ValueError`` naming the offending key.
-    """
-    if not isinstance(spec, dict):
-        raise TypeError(f"spec must be a dict, got {type(spec).__name__}")
-    unknown = set(spec) - _SPEC_KEYS
-    if unknown:
-        raise ValueError(f"unknown spec keys {sorted(unknown)}; allowed: {sorted(_SPEC_KEYS)}")
-    name = spec.get("name", "sweep")
-    if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
-        raise ValueError(f"name must be a non-empty folder name, got {name!r}")
-    run = spec.get("run", DEFAULT_RUN)
-    if not isinstance(run, str) or run.count(":") != 1:
-        raise ValueError(f"run must be 'module:function', got {run!r}")
-    run = {old: new for new, old in _HASHED_AS.items()}.get(run, run)  # 0.1 names
-    config = spec.get("config", {})
-    if not isinstance(config, dict):
-        raise ValueError("config must be a table of TrainConfig fields")
-    config = dict(config)
-    top_seeds = _seed_list(spec.get("seeds", 1), "seeds")
-    grids = spec.get("grid")
-    fullspec = spec.get("full", {})
-    if not isinstance(fullspec, dict) or set(fullspec) - _FULL_KEYS:
-        raise ValueError(f"full must be a table with keys among {sorted(_FULL_KEYS)}")
-    if full and "grid" in fullspec:
-        grids = fullspec["grid"]
-    if not isinstance(grids, list) or not grids:
-        raise ValueError("a spec needs at least one [[grid]] table")
-    if full:
-        if "seeds" in fullspec:
-            top_seeds = _seed_list(fullspec["seeds"], "full.seeds")
-        if not isinstance(fullspec.get("config", {}), dict):
-            raise ValueError("full.config must be a table of TrainConfig fields")
-        config.update(fullspec.get("config", {}))
-    if seeds is not None:
-        top_seeds = _seed_list(seeds, "--seeds")
-    if overrides:
-        config.update(overrides)
-    for axis in _AXES:
-        if axis in config:
-            raise ValueError(f"config must not set the axis {axis!r}; put it in a [[grid]]")
-    keep = spec.get("keep_checkpoints", False)
-    if not isinstance(keep, bool):
-        raise ValueError(f"keep_checkpoints must be true or false, got {keep!r}")
-    out_grids = []
-    for g, grid in enumerate(grids):
-        where = f"grid[{g}]"
-        if not isinstance(grid, dict):
-            raise ValueError(f"{where} must be a table")
-        bad = set(grid) - _GRID_KEYS
-        if bad:
-            raise ValueError(f"{where}: unknown keys {sorted(bad)}; allowed: {sorted(_GRID_KEYS)}")
-        gconf = grid.get("config", {})
-        if not isinstance(gconf, dict) or set(gconf) & set(_AXES):
-            raise ValueError(f"{where}.config must be a table of non-axis TrainConfig fields")
-        label = grid.get("label")
-        if label is not None and not isinstance(label, str):
-            raise ValueError(f"{where}.label must be a string, got {label!r}")
-        tasks = _as_list(grid.get("task", "inverted_pendulum"))
-        schemes = _as_list(grid.get("scheme", "per+cla"))
-        for axis, values in (("task", tasks), ("scheme", schemes)):
-            if not values or not all(isinstance(v, str) and v for v in values):
-                raise ValueError(f"{where}.{axis} must be a string or a list of strings")
-        capacities = _as_list(grid.get("capacity", None))
-        for cap in capacities:
-            _check_capacity(cap, f"{where}.capacity")
-        phis = _as_list(grid.get("phi", 1.0))
-        for phi in phis:
-            if isinstance(phi, bool) or not isinstance(phi, int | float) or not 0 < phi <= 1:
-                raise ValueError(f"{where}.phi must be in (0, 1], got {phi!r}")
-        gseeds = _seed_list(grid["seed"], f"{where}.seed") if "seed" in grid else top_seeds
-        if "seed" in grid and seeds is not None:
-            gseeds = top_seeds
-        out_grids.append(
-            {
-                "label": label,
-                "task": tasks,
-                "scheme": schemes,
-                "capacity": capacities,
-                "phi": [float(p) for p in phis],
-                "seed": gseeds,
-                "config": dict(gconf),
-            }
-        )
-    return {
-        "name": name,
-        "description": str(spec.get("description", "")),
-        "run": run,
-        "keep_checkpoints": keep,
-        "full": bool(full),
-        "config": config,
-        "grid": out_grids,
-    }
-
-
-def _check_capacity(cap: object, where: str) -> None:
-    if cap is None:
-        return
-    if isinstance(cap, int) and not isinstance(cap, bool) and cap >= 1:
-        return
-    if isinstance(cap, str) and cap.startswith("equal:"):
-        n = cap.split(":", 1)[1]
-        if n.isdigit() and int(n) >= 1:
-            return
-    raise ValueError(f"{where} must be an int >= 1 or 'equal:N', got {cap!r}")
-
-
-def equal_memory_capacity(task: str, capacity: int, config: dict) -> int:
-    """PER buffer size M whose memory matches PER+CLA at buffer size N (M ≈ N + N_Extra).
-
-    Table I: PER+CLA keeps N records plus N_Extra double words of lists, boundaries and
-    pointers (Eq. (10)); M is that total in records, rounded to the nearest record.
-    """
-    from refcla.replay import memory
-
-    return int(
-        memory.equal_memory_capacity(task, capacity, n_segments=config.get("n_segments", 16))
-    )
-
-
-# --------------------------------------------------------------------------- runs
-
-
-@dataclasses.dataclass(frozen=True)
-class Run:
-    """One point of a sweep: its id, its label and the full config passed to the run."""
-
-    run_id: str
-    label: str
-    config: dict
-
-    def key(self) -> dict:
-        """The identifying columns of this run in the tidy tables."""
-        c = self.config
-        return {
-            "run_id": self.run_id,
-            "label": self.label,
-            "task": c.get("task"),
-            "scheme": c.get("scheme"),
-            "capacity": c.get("capacity"),
-            "phi": c.get("phi"),
-            "seed": c.get("seed"),
-        }
-
-
-#: Run functions under their refcla 0.1 names, which the run ids keep hashing (decision K8):
-#: the move into ``refcla.run`` must not rename every committed run folder.
-_HASHED_AS = {
-    "refcla.run.sweep:train_run": "refcla.run.sweep:train_run",
-    "refcla.run.sweep:synthetic_run": "refcla.run.sweep:synthetic_run",
-}
-
-
-def config_hash(config: dict, run: str = DEFAULT_RUN) -> str:
-    """First 8 hex digits of the SHA-256 of the canonical JSON of ``config`` and ``run``."""
-    run = _HASHED_AS.get(run, run)
-    text = json.dumps({"config": config, "run": run}, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:8]
-
-
-def run_id(config: dict, run: str = DEFAULT_RUN) -> str:
-    """Folder name of a run: task, scheme, capacity, φ, seed and the config hash."""
-    task = str(config.get("task"))
-    cap = config.get("capacity")
-    parts = [
-        _TASK_ABBREVIATIONS.get(task, task),
-        str(config.get("scheme")),
-        f"N{cap}" if cap is not None else "Ndefault",
-        f"phi{config.get('phi', 1.0):g}",
-        f"s{config.get('seed')}",
-        config_hash(config, run),
-    ]
-    return "-".join(parts)
-
-
-def _default_label(scheme: str, capacity: object, phi: float) -> str:
-    cap = "default" if capacity is None else capacity
-    name = "M" if scheme == "per" else "N"
-    text = f"{scheme.upper() if scheme == 'per' else scheme} {name}={cap}"
-    if scheme == "per+cla" and phi != 1.0:
-        text += f" φ={phi:g}"
-    return text
-
-
-def expand(spec: dict) -> list[Run]:
-    """All runs of a resolved spec, in grid order, without duplicates.
-
-    ``phi`` is set to 1 for schemes other than ``per+cla``; ``capacity = "equal:N"`` is
-    turned into the PER size of equal memory (``equal_memory_capacity``).
-    """
-    runs: list[Run] = []
-    seen: set[str] = set()
-    for grid in spec["grid"]:
-        points = itertools.product(
-            grid["task"], grid["scheme"], grid["capacity"], grid["phi"], grid["seed"]
-        )
-        for task, scheme, cap, phi, seed in points:
-            config = dict(spec["config"])
-            config.update(grid["config"])
-            if scheme != "per+cla":
-                phi = 1.0
-            if isinstance(cap, str):
-                cap = equal_memory_capacity(task, int(cap.split(":", 1)[1]), config)
-            config.update(task=task, scheme=scheme, capacity=cap, phi=phi, seed=seed)
-            rid = run_id(config, spec["run"])
-            if rid in seen:
-                continue
-            seen.add(rid)
-            label = grid["label"] or _default_label(scheme, cap, phi)
-            runs.append(Run(rid, label, config))
-    return runs
-
-
-def validate_runs(runs: Iterable[Run], run: str) -> None:
-    """Check every run's config with ``TrainConfig.validate`` when the run is ``train_run``."""
-    if run != DEFAULT_RUN:
-        return
-    from refcla.run.train import TrainConfig
-
-    for r in runs:
-        try:
-            TrainConfig.from_dict(r.config).validate()
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"run {r.run_id}: {exc}") from exc
-
-
-def is_complete(run_dir: str | os.PathLike) -> bool:
-    """True when ``run_dir/summary.json`` exists and parses as a JSON object."""
-    path = Path(run_dir) / "summary.json"
-    try:
-        return isinstance(json.loads(path.read_text(encoding="utf-8")), dict)
-    except (OSError, ValueError):
-        return False
 
 
 # --------------------------------------------------------------------------- run-folder lock
@@ -593,82 +243,6 @@ def _train_run(config: dict, out: Path) -> dict:
     if trainer is None:
         trainer = Trainer(cfg)
     return trainer.run(out)
-
-
-def synthetic_run(config: dict, out: str | os.PathLike) -> dict:
-    """A fast, deterministic stand-in for :func:`train_run` that writes the same files.
-
-    The returns follow a noisy saturating learning curve seeded by ``seed``; lifetimes
-    are all equal to the capacity; ``per+cla`` runs get Fig. 4 boundary records swapped
-    with probability 2K/N. For testing the sweep machinery and the figure
-    scripts without training (``run = "refcla.run.sweep:synthetic_run"``). Extra keys:
-    ``synthetic_episode_length`` (default 50), ``synthetic_sleep`` (seconds per run).
-    """
-    import numpy as np
-
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True) + "\n")
-    seed = int(config.get("seed", 0))
-    steps = int(config.get("steps", 2000))
-    capacity = int(config.get("capacity") or 1000)
-    ep_len = int(config.get("synthetic_episode_length", 50))
-    eval_every = int(config.get("eval_every", 500))
-    time.sleep(float(config.get("synthetic_sleep", 0.0)))
-    rng = np.random.default_rng(seed)
-    episodes, t, ep = [], 0, 0
-    while t < steps:
-        length = min(ep_len, steps - t)
-        t += length
-        ep += 1
-        ret = 1000.0 * (1.0 - math.exp(-ep / 20.0)) + float(rng.normal(0.0, 50.0))
-        episodes.append((ep, t, ret, length))
-    eval_steps = [e for e in episodes if e[1] // eval_every > (e[1] - e[3]) // eval_every]
-    if not eval_steps or eval_steps[-1][1] != steps:  # like train: always at the end
-        eval_steps.append(episodes[-1])
-    evals = [
-        (s, 1000.0 * (1.0 - math.exp(-s / (5.0 * eval_every))), 0.0, 1000.0)
-        for _, s, _, _ in eval_steps
-    ]
-    with open(out / "episodes.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(_EPISODE_COLUMNS)
-        w.writerows((e, s, repr(r), n) for e, s, r, n in episodes)
-    with open(out / "eval.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(_EVAL_COLUMNS)
-        w.writerows((s, repr(m), repr(lo), repr(hi)) for s, m, lo, hi in evals)
-    n_rec = max(0, steps - capacity)
-    birth = np.arange(n_rec, dtype=np.int64)
-    arrays = {
-        "lifetime": np.full(n_rec, capacity, dtype=np.int64),
-        "birth": birth,
-        "overwrite_step": birth + capacity,
-        "swaps": np.zeros(n_rec, dtype=np.int64),
-    }
-    if config.get("scheme") == "per+cla":  # Fig. 4 records: swapped with chance 2K/N
-        k = int(config.get("batch_size", 64))
-        n_b = max(0, steps - capacity)
-        cause = np.where(rng.random(n_b) < 2 * k / capacity, rng.integers(1, 3, n_b), 0)
-        arrays.update(
-            boundary_step=np.arange(capacity, capacity + n_b, dtype=np.int64),
-            boundary_address=np.arange(n_b, dtype=np.int64) % capacity,
-            boundary_cause=cause.astype(np.int64),
-            boundary_segment=rng.integers(0, int(config.get("n_segments", 16)), n_b),
-        )
-    np.savez_compressed(out / "lifetimes.npz", **arrays)
-    summary = {
-        "task": config.get("task"),
-        "scheme": config.get("scheme"),
-        "capacity": capacity,
-        "seed": seed,
-        "steps": steps,
-        "episodes": ep,
-        "final_eval_return": evals[-1][1] if evals else None,
-        "wall_time_s": 0.0,
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
 
 
 def _resolve_run(run: str | Callable) -> Callable:
@@ -936,7 +510,7 @@ def run_sweep(
     if isinstance(run, str):
         _check_run_function(run)
     out = _make_results_folder(Path(out))
-    _write_atomic(out / "spec.json", json.dumps(spec, indent=2, sort_keys=True) + "\n")
+    write_atomic(out / "spec.json", json.dumps(spec, indent=2, sort_keys=True) + "\n")
     skipped = [r.run_id for r in runs if is_complete(out / "runs" / r.run_id)]
     pending = [r for r in runs if r.run_id not in set(skipped)]
     attempts = {r.run_id: 0 for r in pending}
@@ -1024,111 +598,15 @@ def run_sweep(
     return SweepReport(out, runs, skipped, completed, failed, attempts, time.perf_counter() - start)
 
 
-# --------------------------------------------------------------------------- tables
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-
-
-def _read_csv(path: Path) -> list[dict]:
-    try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            return list(csv.DictReader(fh))
-    except OSError:
-        return []
-
-
-def _table(rows: list[dict], columns: Sequence[str]) -> str:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore", lineterminator="\n")
-    w.writeheader()
-    w.writerows(rows)
-    return buf.getvalue()
-
-
-def _cell(value: object) -> object:
-    if value is None:
-        return ""
-    if isinstance(value, dict | list):
-        return json.dumps(value, sort_keys=True)
-    return value
-
-
-def collect(
-    out: str | os.PathLike, runs: Sequence[Run] | None = None, attempts: dict | None = None
-) -> dict[str, Path]:
-    """Write the tidy ``summary.csv``, ``episodes.csv`` and ``eval.csv`` of a results folder.
-
-    ``runs`` defaults to the runs of ``out/spec.json``. Returns the paths written.
-    """
-    out = Path(out)
-    if runs is None:
-        runs = expand(json.loads((out / "spec.json").read_text(encoding="utf-8")))
-    attempts = attempts or {}
-    summaries, episodes, evals = [], [], []
-    summary_fields: list[str] = []
-    for r in runs:
-        rdir = out / "runs" / r.run_id
-        key = r.key()
-        row = dict(key, attempts=attempts.get(r.run_id, ""))
-        if is_complete(rdir):
-            summary = json.loads((rdir / "summary.json").read_text(encoding="utf-8"))
-            row["status"] = "done"
-            for k, v in summary.items():
-                if k in key:
-                    continue
-                if k not in summary_fields:
-                    summary_fields.append(k)
-                row[k] = _cell(v)
-            for e in _read_csv(rdir / "episodes.csv"):
-                episodes.append(dict(key, **{c: e.get(c, "") for c in _EPISODE_COLUMNS}))
-            for e in _read_csv(rdir / "eval.csv"):
-                evals.append(dict(key, **{c: e.get(c, "") for c in _EVAL_COLUMNS}))
-        else:
-            row["status"] = "failed" if (rdir / "error.txt").exists() else "pending"
-        summaries.append(row)
-    paths = {
-        "summary": out / "summary.csv",
-        "episodes": out / "episodes.csv",
-        "eval": out / "eval.csv",
-    }
-    columns = [*_KEY_COLUMNS, "status", "attempts", *summary_fields]
-    _write_atomic(paths["summary"], _table(summaries, columns))
-    _write_atomic(paths["episodes"], _table(episodes, [*_KEY_COLUMNS, *_EPISODE_COLUMNS]))
-    _write_atomic(paths["eval"], _table(evals, [*_KEY_COLUMNS, *_EVAL_COLUMNS]))
-    return paths
-
-
 # --------------------------------------------------------------------------- command line
-
-
-def _parse_value(text: str) -> object:
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
-def _overrides(items: Sequence[str] | None) -> dict:
-    fields = {}
-    for item in items or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
-        fields[key.replace("-", "_")] = _parse_value(value)
-    return fields
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     raw = load_spec(args.spec)
     if args.run is not None:
         raw = dict(raw, run=args.run)
-    overrides = _overrides(args.set)
     try:
-        spec = resolve_spec(raw, full=args.full, seeds=args.seeds, overrides=overrides)
+        spec = resolve_spec(raw, full=args.full, seeds=args.seeds, overrides=overrides(args.set))
     except (TypeError, ValueError) as exc:  # name the file the bad key came from
         raise type(exc)(f"spec {args.spec}: {exc}") from None
     out = Path(args.out) if args.out else Path("runs") / "sweeps" / spec["name"]
@@ -1186,7 +664,7 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
         "--run",
         default=None,
         metavar="MODULE:FUNCTION",
-        help="run function instead of the spec's (e.g. refcla.run.sweep:synthetic_run)",
+        help="run function instead of the spec's (e.g. validation.synthetic_run:synthetic_run)",
     )
     p.add_argument("--dry-run", action="store_true", help="list the runs and their status")
     p.add_argument("--collect", action="store_true", help="only rewrite the tidy tables")

@@ -41,21 +41,32 @@ state, so a resumed run continues bit for bit.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import hashlib
-import io
 import json
 import math
 import os
 import time
-import zipfile
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from refcla import __version__
+from refcla import __version__, envs
+from refcla.agent import DDPG, OrnsteinUhlenbeck
+from refcla.envs import flat_observation
+from refcla.replay import BetaSchedule, make_replay, scheme_options
+from refcla.replay.sumtree import tree_size
+from refcla.run.checkpoint import (
+    TRAIN_STATE_FORMAT,
+    CheckpointError,
+    env_random_state,
+    load_checkpoint,
+    read_train_state,
+    save_checkpoint,
+    set_env_random_state,
+)
+from refcla.run.config import TrainConfig
+from refcla.run.logs import CsvLogs, Log
 from refcla.threads import blas_threads
 
 __all__ = [
@@ -72,297 +83,11 @@ __all__ = [
     "train",
 ]
 
-
-@dataclass
-class TrainConfig:
-    """Every hyper-parameter of a training run (defaults: the paper's Sec. III-A)."""
-
-    task: str = "inverted_pendulum"
-    """Task name, see ``refcla.envs.TASKS``."""
-    scheme: str = "per+cla"
-    """Replay scheme: ``uniform``, ``per``, ``per+cla`` or ``per+smallest``."""
-    capacity: int | None = None
-    """Replay buffer size N (M for PER); ``None`` takes the task's default."""
-    steps: int = 50_000
-    """Environment steps to run (training steps, evaluation excluded)."""
-    seed: int = 0
-    """Root seed of every random stream."""
-    warmup: int = 1_000
-    """Steps of uniform random actions before the first update (Alg. 1 'warms up')."""
-    batch_size: int = 64
-    """Mini-batch size K."""
-    gamma: float = 0.99
-    """Discount factor γ."""
-    tau: float = 1e-2
-    """Soft target update rate τ (Alg. 1 l. 21–23)."""
-    actor_lr: float = 1e-4
-    """Actor learning rate."""
-    critic_lr: float = 1e-3
-    """Critic learning rate."""
-    hidden: tuple[int, int] = (400, 300)
-    """Hidden layer widths of actor and critic."""
-    action_layer: int = 1
-    """Critic layer the action enters at: 1 = second layer (original DDPG), 0 = input."""
-    critic_weight_decay: float = 0.0
-    """L2 weight decay of the critic (original DDPG used 1e-2; the paper does not say)."""
-    optimizer: str = "adamax"
-    """``adamax`` (the paper) or ``adam``."""
-    alpha: float = 0.6
-    """PER prioritisation exponent α (Eq. (7))."""
-    beta0: float = 0.4
-    """Initial IS exponent β (Eq. (8))."""
-    beta_increment: float = 6.666e-6
-    """β increment per mini-batch, capped at 1."""
-    epsilon: float = 1e-6
-    """ε in p = |δ| + ε (Eq. (6))."""
-    weight_norm: str = "batch"
-    """IS weight normalisation: ``batch`` max or ``global`` max (min tree)."""
-    n_segments: int = 16
-    """Number of segments S (Eq. (9))."""
-    tanh_c: float | None = None
-    """C of Eq. (9); ``None`` takes ``refcla.replay.cla``'s default."""
-    phi: float = 1.0
-    """Fraction φ of the buffer re-evaluated at each segmentation."""
-    frozen_fraction: float = 0.2
-    """Frozen region length as a fraction f of N (Alg. 3)."""
-    ou_theta: float = 0.15
-    """Ornstein–Uhlenbeck mean reversion θ."""
-    ou_sigma: float = 0.2
-    """Ornstein–Uhlenbeck scale σ."""
-    ou_dt: float | None = 1.0
-    """Ornstein–Uhlenbeck time step (1: x ← x + θ(μ−x) + σ·n); ``None``: the noise module's."""
-    explore_until: int | None = None
-    """Stop exploration noise and CLA swaps from this step on (paper Fig. 5); ``None``: never."""
-    eval_every: int = 2_500
-    """Run deterministic evaluation episodes every this many steps (at episode ends)."""
-    eval_episodes: int = 3
-    """Deterministic evaluation episodes per evaluation."""
-    checkpoint_every: int = 10_000
-    """Write a checkpoint every this many steps (at episode ends); 0 disables."""
-    dtype: str = "float64"
-    """Network and storage precision: ``float64`` or ``float32``."""
-    threads: int | None = 1
-    """BLAS threads for the run (``refcla.threads``): 1 keeps the bits independent of the
-    machine; another count, or ``None`` (the machine's default), makes them depend on it."""
-    terminal_reward: bool = True
-    """Pay the reward on the terminating step (Gym v2/v4 semantics)."""
-
-    def validate(self) -> None:
-        """Check every field's type exactly and its range; raise naming the first bad one.
-
-        ``TypeError`` for a wrong type (an int field rejects ``bool``, ``float`` and
-        ``str``; a float field accepts ``int`` and ``float`` but not ``bool`` or ``str``;
-        ``hidden`` is a non-empty tuple or list of ints >= 1), ``ValueError`` for a value
-        outside its range or an impossible combination (``batch_size`` larger than the
-        buffer: no mini-batch could ever be drawn; ``action_layer`` beyond the hidden
-        layers). Each message names the field and the allowed range (decision CK5).
-        """
-        from refcla import envs
-        from refcla.replay.schemes import SCHEMES
-
-        choices = {
-            "task": tuple(sorted(envs.TASKS)),
-            "scheme": tuple(SCHEMES),
-            "optimizer": ("adamax", "adam"),
-            "weight_norm": ("batch", "global"),
-            "dtype": ("float64", "float32"),
-        }
-        for name, allowed in choices.items():
-            v = getattr(self, name)
-            if not isinstance(v, str):
-                raise TypeError(f"{name} must be a string, one of {list(allowed)}; got {v!r}")
-            if v not in allowed:
-                raise ValueError(f"{name} must be one of {list(allowed)}, got {v!r}")
-        for name, (lo, nullable) in _INT_FIELDS.items():
-            v = getattr(self, name)
-            if v is None and nullable:
-                continue
-            what = f"an int >= {lo}" + (" or null" if nullable else "")
-            if not _is_exact_int(v):
-                raise TypeError(f"{name} must be {what}, got {_show(v)}")
-            if v < lo:
-                raise ValueError(f"{name} must be {what}, got {v!r}")
-        for name, (lo, hi, lo_open, hi_open, nullable) in _FLOAT_FIELDS.items():
-            v = getattr(self, name)
-            if v is None and nullable:
-                continue
-            rng = f"{'(' if lo_open else '['}{lo}, {hi}{')' if hi_open else ']'}"
-            what = f"a finite real number in {rng}" + (" or null" if nullable else "")
-            if not _is_exact_real(v):
-                raise TypeError(f"{name} must be {what}, got {_show(v)}")
-            ok = math.isfinite(v) and (lo < v if lo_open else lo <= v)
-            ok = ok and (v < hi if hi_open else v <= hi)
-            if not ok:
-                raise ValueError(f"{name} must be {what}, got {v!r}")
-        if not isinstance(self.terminal_reward, bool):
-            v = self.terminal_reward
-            raise TypeError(f"terminal_reward must be true or false, got {_show(v)}")
-        h = self.hidden
-        if not isinstance(h, tuple | list) or not h:
-            raise TypeError(f"hidden must be a non-empty list of ints >= 1, got {_show(h)}")
-        for i, w in enumerate(h):
-            if not _is_exact_int(w):
-                raise TypeError(f"hidden[{i}] must be an int >= 1, got {_show(w)}")
-            if w < 1:
-                raise ValueError(f"hidden[{i}] must be an int >= 1, got {w!r}")
-        if self.action_layer > len(h):
-            raise ValueError(
-                f"action_layer must be in [0, {len(h)}] (the number of hidden layers), "
-                f"got {self.action_layer}"
-            )
-        n = self.resolved_capacity()
-        if self.batch_size > n:
-            raise ValueError(
-                f"batch_size ({self.batch_size}) must be <= capacity ({n}): a mini-batch is "
-                "drawn only once the buffer holds batch_size transitions, so no update "
-                "would ever happen"
-            )
-
-    def notes(self) -> list[str]:
-        """Legal but probably unintended settings, one sentence each (the CLI prints them).
-
-        A run whose ``steps`` end before the first update (``warmup`` or ``batch_size``
-        too large) is allowed, e.g. as a random-policy baseline, and noted here
-        (decision CK6); so is a thread count whose bits depend on the machine (T11).
-        ``config.json`` carries these notes under ``"notes"``, which :meth:`from_dict`
-        ignores: they are derived from the fields.
-        """
-        notes = []
-        first = max(self.warmup + 1, self.batch_size)
-        if self.steps < first:
-            notes.append(
-                f"no network update will happen: the first comes at step {first} "
-                f"(warmup {self.warmup}, batch_size {self.batch_size}), after steps = {self.steps}"
-            )
-        if self.threads != 1:
-            count = "the machine's core count" if self.threads is None else "the thread count"
-            notes.append(
-                f"threads = {self.threads}: BLAS sums in another order than with one thread, "
-                f"so this run's bits depend on {count} (decision T11)"
-            )
-        return notes
-
-    def resolved_capacity(self) -> int:
-        """The buffer size N this run uses."""
-        if self.capacity is not None:
-            return int(self.capacity)
-        return DEFAULT_CAPACITY.get(self.task, 10_000)
-
-    def to_dict(self) -> dict:
-        """A JSON-ready dict of every field."""
-        d = dataclasses.asdict(self)
-        d["hidden"] = list(self.hidden)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> TrainConfig:
-        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``.
-
-        Values are taken as they are (no coercion): a JSON list for ``hidden`` becomes a
-        tuple of the same elements, and :meth:`validate` judges the types.
-        """
-        if not isinstance(d, dict):
-            raise TypeError(f"a TrainConfig must be a JSON object of fields, got {_show(d)}")
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - names - {"notes"}
-        if unknown:
-            raise ValueError(
-                f"unknown TrainConfig fields: {sorted(unknown)}; known fields: {sorted(names)}"
-            )
-        d = {k: v for k, v in d.items() if k != "notes"}
-        if isinstance(d.get("hidden"), list):
-            d["hidden"] = tuple(d["hidden"])
-        return cls(**d)
-
-    def run_name(self) -> str:
-        """Default run folder name: ``<task>-<scheme>-N<capacity>-seed<seed>[-<hash>]``.
-
-        ``<hash>`` (8 hex digits) is added when any other field except ``steps`` differs
-        from its default: the sha256 of the sorted JSON of those fields. Two configs that
-        differ in anything but ``steps`` therefore never share a folder; ``steps`` is left
-        out because a longer run of the same config extends it (``--resume --steps``;
-        decision CK3).
-        """
-        base = f"{self.task}-{self.scheme}-N{self.resolved_capacity()}-seed{self.seed}"
-        defaults = TrainConfig().to_dict()
-        skip = ("task", "scheme", "capacity", "seed", "steps")
-        diff = {}
-        for k, v in self.to_dict().items():
-            if k in skip:
-                continue
-            if k in _FLOAT_FIELDS and _is_exact_real(v):
-                v = float(v)
-            if v != defaults[k]:
-                diff[k] = v
-        if not diff:
-            return base
-        blob = json.dumps(diff, sort_keys=True, separators=(",", ":")).encode()
-        return f"{base}-{hashlib.sha256(blob).hexdigest()[:8]}"
-
-
-def _is_exact_int(v: object) -> bool:
-    return isinstance(v, int | np.integer) and not isinstance(v, bool | np.bool_)
-
-
-def _is_exact_real(v: object) -> bool:
-    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(
-        v, bool | np.bool_
-    )
-
-
-def _show(v: object) -> str:
-    return f"{type(v).__name__} {v!r}"
-
-
-#: Integer fields: (smallest value, None allowed).
-_INT_FIELDS = {
-    "capacity": (1, True),
-    "steps": (1, False),
-    "seed": (0, False),
-    "warmup": (0, False),
-    "batch_size": (1, False),
-    "action_layer": (0, False),
-    "n_segments": (1, False),
-    "explore_until": (0, True),
-    "eval_every": (1, False),
-    "eval_episodes": (1, False),
-    "checkpoint_every": (0, False),
-    "threads": (1, True),
-}
-
-_INF = float("inf")
-#: Real fields: (low, high, low open, high open, None allowed).
-_FLOAT_FIELDS = {
-    "gamma": (0.0, 1.0, False, False, False),
-    "tau": (0.0, 1.0, True, False, False),
-    "actor_lr": (0.0, _INF, True, True, False),
-    "critic_lr": (0.0, _INF, True, True, False),
-    "critic_weight_decay": (0.0, _INF, False, True, False),
-    "alpha": (0.0, _INF, False, True, False),
-    "beta0": (0.0, 1.0, False, False, False),
-    "beta_increment": (0.0, _INF, False, True, False),
-    "epsilon": (0.0, _INF, True, True, False),
-    "tanh_c": (0.0, _INF, True, True, True),
-    "phi": (0.0, 1.0, True, False, False),
-    "frozen_fraction": (0.0, 1.0, False, False, False),
-    "ou_theta": (0.0, _INF, False, True, False),
-    "ou_sigma": (0.0, _INF, False, True, False),
-    "ou_dt": (0.0, _INF, True, True, True),
-}
-
-
+#: Tasks whose environments take ``terminal_reward`` (the Gym pendulums).
 _PENDULUM_TASKS = ("inverted_pendulum", "inverted_double_pendulum")
 
 #: File name of a run folder's checkpoint (the sweep runner resumes from it too).
 CHECKPOINT_NAME = "checkpoint.npz"
-
-#: Default buffer size per task when ``capacity`` is not given.
-DEFAULT_CAPACITY = {"inverted_pendulum": 1_000, "inverted_double_pendulum": 669}
-
-#: Deterministic evaluation return that counts as reaching the task (issue acceptance):
-#: the maximum 1000 on the inverted pendulum, the solved threshold 9100 on the double.
-EVAL_TARGET = {"inverted_pendulum": 1000.0, "inverted_double_pendulum": 9100.0}
-
 
 #: Files a run writes into its folder (``--overwrite`` removes exactly these; decision CK4).
 RUN_FILES = (
@@ -386,16 +111,13 @@ def replay_bytes(config: TrainConfig) -> int:
     Computed from the task's observation and action sizes, the capacity and the dtype,
     without allocating anything.
     """
-    from refcla import envs
-    from refcla.replay.sumtree import tree_size
-
     spec = envs.TASKS[config.task]
     n = config.resolved_capacity()
     item = 8 if config.dtype == "float64" else 4
     per_slot = (2 * spec.obs_dim + spec.act_dim + 1) * item + 1 + 8  # s, s', a, r; done; p
     per_slot += 16  # lifetime birth and swap count
     trees = 2 * tree_size(n) * 8
-    if config.weight_norm == "global" or config.scheme == "per+smallest":
+    if config.replay.weight_norm == "global" or config.scheme == "per+smallest":
         trees *= 2
     if config.scheme == "per+cla":
         per_slot += 3 * 8  # segment_of, list_addr, the follow scratch
@@ -440,289 +162,45 @@ class DivergenceError(FloatingPointError):
     """A loss, weight or TD error became non-finite; the message names the step."""
 
 
-class CheckpointError(ValueError):
-    """A checkpoint file is truncated, corrupted, foreign or from another config."""
-
-
-#: First line of a checkpoint file (format 2: a sha256 line, then an ``.npz`` body).
-_MAGIC = b"REFCLA-CHECKPOINT-2\n"
-#: First line of the refcla 0.1 checkpoints, which were pickles: refused unread.
-_OLD_MAGIC = b"REFCLA-CHECKPOINT-1\n"
-_DIGEST_PREFIX = b"sha256:"
-_HEADER_LEN = len(_MAGIC) + len(_DIGEST_PREFIX) + 64 + 1
-#: Name of the uint8 array that holds the UTF-8 JSON metadata inside the ``.npz``.
-_META = "__meta__"
-#: Format tag of the metadata and of ``Trainer.state``.
-CHECKPOINT_FORMAT = "refcla.checkpoint/2"
-TRAIN_STATE_FORMAT = "refcla.run.train/2"
-
-
-def _split(obj: object, arrays: dict[str, np.ndarray], path: str) -> object:
-    """JSON-ready copy of ``obj`` with every NumPy array moved into ``arrays``."""
-    if isinstance(obj, np.ndarray | np.generic):
-        a = np.asarray(obj)
-        if a.dtype.hasobject:
-            raise TypeError(f"checkpoint value {path!r} is an object array (needs pickle)")
-        key = path or "root"
-        arrays[key] = a
-        return {"$array": key}
-    if isinstance(obj, dict):
-        out = {}
-        for k, v in obj.items():
-            if not isinstance(k, str) or k == "$array":
-                raise TypeError(f"checkpoint key {k!r} under {path!r} must be a string")
-            out[k] = _split(v, arrays, f"{path}/{k}" if path else k)
-        return out
-    if isinstance(obj, list | tuple):
-        return [_split(v, arrays, f"{path}/{i}") for i, v in enumerate(obj)]
-    if obj is None or isinstance(obj, bool | int | str):
-        return obj
-    if isinstance(obj, float):
-        if not math.isfinite(obj):
-            raise ValueError(f"checkpoint value {path!r} is not finite ({obj!r})")
-        return obj
-    raise TypeError(
-        f"checkpoint value {path!r} is a {type(obj).__name__}, not a JSON value or an array"
-    )
-
-
-def _join(obj: object, arrays: dict[str, np.ndarray], used: set[str], path: Path) -> object:
-    """Inverse of :func:`_split`: put the arrays back in place of their markers."""
-    if isinstance(obj, dict):
-        if set(obj) == {"$array"}:
-            key = obj["$array"]
-            if not isinstance(key, str) or key not in arrays:
-                raise CheckpointError(f"{path} refers to a missing array {key!r}")
-            used.add(key)
-            return arrays[key]
-        return {k: _join(v, arrays, used, path) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_join(v, arrays, used, path) for v in obj]
-    return obj
-
-
-def _refuse_constant(name: str) -> object:
-    raise ValueError(f"non-finite number {name} (JSON has none)")
-
-
-def save_checkpoint(path: str | os.PathLike, payload: dict) -> None:
-    """Write ``payload`` atomically (temp file, fsync, rename) without pickle (decision CK1).
-
-    ``payload`` is a dict of plain JSON values (dict, list, str, int, float, bool, None)
-    and NumPy arrays, nested freely. The file is the line ``REFCLA-CHECKPOINT-2``, the
-    line ``sha256:<64 hex digits>`` of everything after it, then an ``.npz`` (zip)
-    body: one entry per array plus ``__meta__``, a uint8 array holding the UTF-8 JSON
-    of the payload with each array replaced by ``{"$array": name}``.
-    """
-    path = Path(path)
-    arrays: dict[str, np.ndarray] = {}
-    tree = _split(payload, arrays, "")
-    meta = json.dumps(
-        {"format": CHECKPOINT_FORMAT, "refcla_version": __version__, "payload": tree},
-        allow_nan=False,
-        separators=(",", ":"),
-    ).encode("utf-8")
-    if _META in arrays:
-        raise ValueError(f"checkpoint key {_META!r} is reserved")
-    buf = io.BytesIO()
-    np.savez(buf, **arrays, **{_META: np.frombuffer(meta, dtype=np.uint8)})
-    body = buf.getvalue()
-    digest = hashlib.sha256(body).hexdigest().encode("ascii")
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(_MAGIC + _DIGEST_PREFIX + digest + b"\n")
-            fh.write(body)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def load_checkpoint(path: str | os.PathLike) -> dict:
-    """Read a checkpoint written by :func:`save_checkpoint`; never runs code from the file.
-
-    The magic line and the sha256 of the body are checked before anything is parsed;
-    the body is read with ``numpy.load(..., allow_pickle=False)`` and the metadata with
-    ``json.loads``. A refcla 0.1 pickle checkpoint, a truncated, corrupted or foreign
-    file, an object array or a malformed payload raises ``CheckpointError`` naming the
-    file. ``OSError`` (missing file, a folder, no permission) passes through.
-    """
-    path = Path(path)
-    with open(path, "rb") as fh:
-        data = fh.read()
-    if data.startswith(_OLD_MAGIC) or data[:1] == b"\x80":
-        raise CheckpointError(
-            f"{path} is a refcla 0.1 checkpoint (a Python pickle) and is refused unread: "
-            "loading a pickle can run arbitrary code, so it cannot be converted safely "
-            "either; re-run the training (checkpoints are now .npz + JSON)"
-        )
-    if not data.startswith(_MAGIC):
-        raise CheckpointError(f"{path} is not a refcla checkpoint (bad magic)")
-    header = data[len(_MAGIC) : _HEADER_LEN]
-    if len(data) < _HEADER_LEN or not (
-        header.startswith(_DIGEST_PREFIX) and header.endswith(b"\n")
-    ):
-        raise CheckpointError(f"{path} is truncated or corrupted (bad sha256 line)")
-    expected = header[len(_DIGEST_PREFIX) : -1]
-    body = data[_HEADER_LEN:]
-    if hashlib.sha256(body).hexdigest().encode("ascii") != expected:
-        raise CheckpointError(
-            f"{path} is truncated or corrupted (sha256 mismatch over {len(body)} bytes)"
-        )
-    if not body.startswith(b"PK\x03\x04"):
-        raise CheckpointError(f"{path} has no .npz (zip) body after its header")
-    arrays: dict[str, np.ndarray] = {}
-    try:
-        with np.load(io.BytesIO(body), allow_pickle=False) as npz:
-            for name in npz.files:
-                value = npz[name]  # a member that is not .npy comes back as bytes
-                if not isinstance(value, np.ndarray):
-                    raise CheckpointError(f"{path} entry {name!r} is not a NumPy array")
-                arrays[name] = value
-    except ValueError as exc:
-        if "allow_pickle" in str(exc) or "Object arrays" in str(exc):
-            raise CheckpointError(
-                f"{path} holds an object array, which only pickle can read: refused"
-            ) from exc
-        raise CheckpointError(f"{path} has an unreadable array ({exc})") from exc
-    except (OSError, EOFError, zipfile.BadZipFile, MemoryError) as exc:
-        raise CheckpointError(f"{path} has an unreadable .npz body ({exc})") from exc
-    meta = arrays.pop(_META, None)
-    if meta is None or meta.dtype != np.uint8 or meta.ndim != 1:
-        raise CheckpointError(f"{path} has no {_META!r} metadata array")
-    try:
-        doc = json.loads(meta.tobytes().decode("utf-8"), parse_constant=_refuse_constant)
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise CheckpointError(f"{path} has malformed JSON metadata ({exc})") from exc
-    if not isinstance(doc, dict) or doc.get("format") != CHECKPOINT_FORMAT or "payload" not in doc:
-        raise CheckpointError(f"{path} metadata is not {CHECKPOINT_FORMAT!r}")
-    used: set[str] = set()
-    payload = _join(doc["payload"], arrays, used, path)
-    extra = sorted(set(arrays) - used)
-    if extra:
-        raise CheckpointError(f"{path} holds arrays its metadata does not use: {extra[:5]}")
-    return payload
-
-
-@dataclass
-class _Log:
-    episodes: list = field(default_factory=list)  # (episode, step, return, length)
-    evals: list = field(default_factory=list)  # (step, mean, min, max)
-    fig4: list = field(default_factory=list)
-
-
-class _CsvLogs:
-    """episodes.csv and eval.csv, written row by row so a long run can be watched.
-
-    On resume the files are rewritten from the checkpoint's log first, so they never
-    hold rows from after the checkpoint.
-    """
-
-    def __init__(self, out_dir: Path, log: _Log) -> None:
-        self._files = []
-        self._episodes = self._open(
-            out_dir / "episodes.csv", ["episode", "step", "return", "length"]
-        )
-        self._evals = self._open(
-            out_dir / "eval.csv", ["step", "mean_return", "min_return", "max_return"]
-        )
-        for row in log.episodes:
-            self.episode(row, flush=False)
-        for row in log.evals:
-            self.evaluation(row, flush=False)
-        self._flush()
-
-    def _open(self, path: Path, header: list[str]):
-        fh = open(path, "w", newline="")  # closed in close()
-        self._files.append(fh)
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        return writer
-
-    def _flush(self) -> None:
-        for fh in self._files:
-            fh.flush()
-
-    def episode(self, row: tuple, flush: bool = True) -> None:
-        ep, step, ret, length = row
-        self._episodes.writerow([ep, step, repr(float(ret)), length])
-        if flush:
-            self._flush()
-
-    def evaluation(self, row: tuple, flush: bool = True) -> None:
-        self._evals.writerow([row[0], *(repr(float(x)) for x in row[1:])])
-        if flush:
-            self._flush()
-
-    def close(self) -> None:
-        for fh in self._files:
-            fh.close()
-
-
 class Trainer:
     """Algorithm 1 as an object: build with a config, call :meth:`run`."""
 
     def __init__(self, config: TrainConfig) -> None:
-        from refcla import envs
-        from refcla.agent.ddpg import DDPG
-        from refcla.agent.noise import OrnsteinUhlenbeck
-        from refcla.replay.per import BetaSchedule
-        from refcla.replay.schemes import make_replay, scheme_options
-
-        config.validate()
+        if not isinstance(config, TrainConfig):
+            raise TypeError(f"config must be a TrainConfig, got {type(config).__name__}")
         check_memory(config)
         self.config = c = config
         self.spec = envs.TASKS[c.task]
-        dtype = np.float64 if c.dtype == "float64" else np.float32
-        self.dtype = dtype
+        self.dtype = dtype = np.dtype(c.dtype).type
         seeds = np.random.SeedSequence(c.seed).spawn(6)
         env_seed, eval_seed, init_ss, noise_ss, sample_ss, warm_ss = seeds
-        # Alg. 1 l. 1–2: networks and their targets.
         env_options = {"flat_observation": True}
         if c.task in _PENDULUM_TASKS:
             env_options["terminal_reward"] = c.terminal_reward
         self.env = envs.load(c.task, seed=_int_seed(env_seed), **env_options)
         self.eval_env = envs.load(c.task, seed=_int_seed(eval_seed), **env_options)
+        # Alg. 1 l. 1–2: networks and their targets.
         self.agent = DDPG(
             self.spec.obs_dim,
             self.spec.act_dim,
             self.spec.action_bound,
             np.random.default_rng(init_ss),
-            hidden=tuple(c.hidden),
-            actor_lr=c.actor_lr,
-            critic_lr=c.critic_lr,
-            gamma=c.gamma,
-            tau=c.tau,
-            critic_weight_decay=c.critic_weight_decay,
-            action_layer=c.action_layer,
-            optimizer=c.optimizer,
+            **dataclasses.asdict(c.agent),
             dtype=dtype,
         )
         # Alg. 1 l. 3–4: the buffer D, p_1 = 1, κ = 0.
-        options = dict(alpha=c.alpha, epsilon=c.epsilon, dtype=dtype, weight_norm=c.weight_norm)
-        if c.scheme == "per+cla":
-            options.update(n_segments=c.n_segments, phi=c.phi, frozen_fraction=c.frozen_fraction)
-            if c.tanh_c is not None:
-                options["C"] = c.tanh_c
-        accepted = scheme_options(c.scheme)
-        options = {k: v for k, v in options.items() if k in accepted}
-        self.replay = make_replay(
-            c.scheme, c.resolved_capacity(), self.spec.obs_dim, self.spec.act_dim, **options
+        self.replay = _build_replay(c, self.spec, dtype)
+        r, n = c.replay, c.noise
+        self.noise = OrnsteinUhlenbeck(
+            self.spec.act_dim, theta=n.ou_theta, sigma=n.ou_sigma, dt=n.ou_dt
         )
-        noise_kw = dict(theta=c.ou_theta, sigma=c.ou_sigma)
-        if c.ou_dt is not None:
-            noise_kw["dt"] = c.ou_dt
-        self.noise = OrnsteinUhlenbeck(self.spec.act_dim, **noise_kw)
-        self.beta = BetaSchedule(start=c.beta0, increment=c.beta_increment, end=1.0)
+        self.beta = BetaSchedule(start=r.beta0, increment=r.beta_increment, end=1.0)
         self.noise_rng = np.random.default_rng(noise_ss)
         self.sample_rng = np.random.default_rng(sample_ss)
         self.warmup_rng = np.random.default_rng(warm_ss)
         self.t = 0  # environment steps taken
         self.episode = 0
-        self.log = _Log()
+        self.log = Log()
         self.next_eval = c.eval_every
         self.next_checkpoint = c.checkpoint_every
         self.n_updates = 0
@@ -733,8 +211,6 @@ class Trainer:
     # -- one episode ------------------------------------------------------------------
     def _run_episode(self, stop_at: int) -> tuple[float, int]:
         """Run one training episode (Alg. 1 l. 6–25); stop early at step ``stop_at``."""
-        from refcla.envs import flat_observation
-
         c = self.config
         bound = self._bound
         K = c.batch_size
@@ -746,7 +222,6 @@ class Trainer:
                 f"the environment returned a non-finite observation at reset, step {self.t}"
             )
         ret, length = 0.0, 0
-        exploring = True
         while True:
             exploring = c.explore_until is None or self.t < c.explore_until
             # Alg. 1 l. 9: a_t = μ(s_t) + N_t (uniform random while warming up).
@@ -790,8 +265,6 @@ class Trainer:
             td = self.agent.update(batch, batch.weights)  # Alg. 1 l. 15, 19–23
         except FloatingPointError as exc:
             raise DivergenceError(f"non-finite values at step {self.t}: {exc}") from exc
-        if not np.all(np.isfinite(td)):
-            raise DivergenceError(f"non-finite TD error at step {self.t}")
         if exploring:
             self.replay.update_priorities(batch.indices, td)  # Alg. 1 l. 16–17
         else:
@@ -815,8 +288,6 @@ class Trainer:
 
         A non-finite reward or observation raises ``DivergenceError`` naming the step.
         """
-        from refcla.envs import flat_observation
-
         returns = []
         for _ in range(self.config.eval_episodes):
             ts = self.eval_env.reset()
@@ -861,11 +332,9 @@ class Trainer:
             if c.notes():
                 record["notes"] = c.notes()
             (out_dir / "config.json").write_text(json.dumps(record, indent=2) + "\n")
-        logs = _CsvLogs(out_dir, self.log) if out_dir is not None else None
+        logs = CsvLogs(out_dir, self.log) if out_dir is not None else None
         bar = None
         if progress:
-            from tqdm import tqdm
-
             bar = tqdm(total=c.steps, initial=self.t, unit="step", dynamic_ncols=True)
         start = time.perf_counter() - self.wall
         try:
@@ -920,7 +389,7 @@ class Trainer:
             if self.spec.solved_threshold is not None:
                 hit = np.nonzero(window >= self.spec.solved_threshold)[0]
                 solved = int(steps[hit[0] + 99]) if len(hit) else None
-        target = EVAL_TARGET.get(self.config.task, self.spec.solved_threshold)
+        target = self.spec.eval_target
         first_hit = None
         if target is not None:
             first_hit = next((e[0] for e in self.log.evals if e[1] >= target), None)
@@ -986,15 +455,14 @@ class Trainer:
             "log": {
                 "episodes": [list(r) for r in self.log.episodes],
                 "evals": [list(r) for r in self.log.evals],
-                "fig4": [list(r) for r in self.log.fig4],
             },
             "agent": self.agent.state_dict(),
             "replay": self.replay.state_dict(),
             "noise": self.noise.state_dict(),
             "beta": self.beta.state_dict(),
             "rngs": {name: g.bit_generator.state for name, g in self._named_rngs().items()},
-            "env_random": _env_random_state(self.env),
-            "eval_env_random": _env_random_state(self.eval_env),
+            "env_random": env_random_state(self.env),
+            "eval_env_random": env_random_state(self.eval_env),
         }
 
     def _named_rngs(self) -> dict[str, np.random.Generator]:
@@ -1025,75 +493,26 @@ class Trainer:
         ``path`` names the source in error messages; ``steps`` as for :meth:`resume`.
         """
         path = Path(path)
-        if not isinstance(state, dict) or state.get("format") != TRAIN_STATE_FORMAT:
-            raise CheckpointError(f"{path} is not a refcla training checkpoint")
-
-        def need(key: str, kind: type | tuple[type, ...] = object) -> object:
-            if key not in state:
-                raise CheckpointError(f"{path} is missing the entry {key!r}")
-            v = state[key]
-            ok = _is_exact_int(v) if kind is int else isinstance(v, kind)
-            if not ok:
-                raise CheckpointError(f"{path} entry {key!r} has the wrong type ({_show(v)})")
-            if kind is int and v < 0:
-                raise CheckpointError(f"{path} entry {key!r} must be >= 0, got {v}")
-            return v
-
-        cfg = need("config", dict)
-        counters = {k: need(k, int) for k in ("t", "episode", "n_updates")}
-        counters.update({k: need(k, int) for k in ("next_eval", "next_checkpoint")})
-        wall = need("wall", (int, float))
-        log = need("log", dict)
-        sections = {k: need(k, dict) for k in ("agent", "replay", "noise", "beta", "rngs")}
-        env_random = need("env_random", dict)
-        eval_env_random = need("eval_env_random", dict)
+        st = read_train_state(state, path, steps)
+        trainer = cls(st.config)
         try:
-            config = TrainConfig.from_dict(cfg)
-            config.validate()
-        except (TypeError, ValueError) as exc:
-            raise CheckpointError(f"{path} holds an invalid config: {exc}") from exc
-        if steps is not None:
-            if not _is_exact_int(steps):
-                raise TypeError(f"steps must be an int, got {_show(steps)}")
-            if steps < counters["t"]:
-                raise ValueError(
-                    f"steps ({steps}) must be >= the {counters['t']} steps the checkpoint "
-                    "has already taken"
-                )
-            config.steps = steps
-        rows = {}
-        for name, width in (("episodes", 4), ("evals", 4), ("fig4", None)):
-            r = log.get(name)
-            if not isinstance(r, list) or not all(
-                isinstance(row, list)
-                and (width is None or len(row) == width)
-                and all(_is_exact_real(x) for x in row)
-                for row in r
-            ):
-                raise CheckpointError(f"{path} entry 'log/{name}' must be a list of number rows")
-            rows[name] = [tuple(row) for row in r]
-        trainer = cls(config)
-        try:
-            trainer.agent.load_state_dict(sections["agent"])
-            trainer.replay.load_state_dict(sections["replay"])
-            trainer.noise.load_state_dict(sections["noise"])
-            trainer.beta.load_state_dict(sections["beta"])
-            rng_states = sections["rngs"]
+            trainer.agent.load_state_dict(st.sections["agent"])
+            trainer.replay.load_state_dict(st.sections["replay"])
+            trainer.noise.load_state_dict(st.sections["noise"])
+            trainer.beta.load_state_dict(st.sections["beta"])
+            rng_states = st.sections["rngs"]
             for name, g in trainer._named_rngs().items():
                 if name not in rng_states:
                     raise ValueError(f"rngs is missing {name!r}")
                 g.bit_generator.state = rng_states[name]
-            _set_env_random_state(trainer.env, env_random)
-            _set_env_random_state(trainer.eval_env, eval_env_random)
+            set_env_random_state(trainer.env, st.env_random)
+            set_env_random_state(trainer.eval_env, st.eval_env_random)
         except (TypeError, ValueError, KeyError) as exc:
             raise CheckpointError(f"{path}: {exc}") from exc
-        trainer.t = counters["t"]
-        trainer.episode = counters["episode"]
-        trainer.n_updates = counters["n_updates"]
-        trainer.next_eval = counters["next_eval"]
-        trainer.next_checkpoint = counters["next_checkpoint"]
-        trainer.wall = float(wall)
-        trainer.log = _Log(rows["episodes"], rows["evals"], rows["fig4"])
+        for name, value in st.counters.items():
+            setattr(trainer, name, value)
+        trainer.wall = st.wall
+        trainer.log = Log(st.episodes, st.evals)
         return trainer
 
 
@@ -1103,39 +522,16 @@ def _update_without_swaps(replay: object, indices: np.ndarray, td: np.ndarray) -
     (inner if inner is not None else replay).update_priorities(indices, td)
 
 
-def _env_random_state(env: object) -> dict:
-    """The state of the random stream an environment's resets draw from, as JSON + arrays."""
-    task = env.task
-    if isinstance(getattr(task, "rng", None), np.random.Generator):
-        return {"kind": "Generator", "state": task.rng.bit_generator.state}
-    name, key, pos, has_gauss, gauss = task.random.get_state()  # dm_control: a RandomState
-    return {
-        "kind": "RandomState",
-        "bit_generator": str(name),
-        "key": np.asarray(key),
-        "pos": int(pos),
-        "has_gauss": int(has_gauss),
-        "gauss": float(gauss),
-    }
-
-
-def _set_env_random_state(env: object, state: dict) -> None:
-    """Restore :func:`_env_random_state`; ``ValueError`` if it does not fit the env."""
-    task = env.task
-    if isinstance(getattr(task, "rng", None), np.random.Generator):
-        if state.get("kind") != "Generator" or not isinstance(state.get("state"), dict):
-            raise ValueError("env_random must be a Generator state for this task")
-        task.rng.bit_generator.state = state["state"]
-        return
-    key = state.get("key")
-    if state.get("kind") != "RandomState" or not (
-        isinstance(key, np.ndarray) and key.dtype == np.uint32 and key.shape == (624,)
-    ):
-        raise ValueError("env_random must be a RandomState state (uint32 key of 624)")
-    pos, has_gauss, gauss = state.get("pos"), state.get("has_gauss"), state.get("gauss")
-    if not (_is_exact_int(pos) and _is_exact_int(has_gauss) and _is_exact_real(gauss)):
-        raise ValueError("env_random pos/has_gauss/gauss must be numbers")
-    task.random.set_state((state.get("bit_generator"), key, pos, has_gauss, float(gauss)))
+def _build_replay(c: TrainConfig, spec: envs.TaskInfo, dtype: type):
+    """The buffer of ``c.scheme`` from ``c.replay`` (the options its constructor takes)."""
+    r = c.replay
+    options = dict(alpha=r.alpha, epsilon=r.epsilon, dtype=dtype, weight_norm=r.weight_norm)
+    if c.scheme == "per+cla":
+        options.update(n_segments=r.n_segments, phi=r.phi, frozen_fraction=r.frozen_fraction)
+        options["C"] = r.tanh_c
+    accepted = scheme_options(c.scheme)
+    options = {k: v for k, v in options.items() if k in accepted}
+    return make_replay(c.scheme, c.resolved_capacity(), spec.obs_dim, spec.act_dim, **options)
 
 
 def _int_seed(ss: np.random.SeedSequence) -> int:

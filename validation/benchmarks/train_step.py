@@ -27,7 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
+from refcla.envs.tasks import TASKS
 from refcla.run.train import TrainConfig, Trainer
+
+#: The paper's IDP buffer size (Fig. 5, Table I).
+N = TASKS["inverted_double_pendulum"].default_capacity
 
 
 def _clock() -> float:
@@ -43,7 +47,7 @@ def _trainer(scheme: str, warm: int, dtype: str) -> Trainer:
     cfg = TrainConfig(
         task="inverted_double_pendulum",
         scheme=scheme,
-        capacity=669,
+        capacity=N,
         steps=10**9,
         warmup=warm,
         eval_every=10**9,
@@ -51,8 +55,8 @@ def _trainer(scheme: str, warm: int, dtype: str) -> Trainer:
         dtype=dtype,
     )
     tr = Trainer(cfg)
-    while tr.t < warm + 2 * 669:  # past warm-up and two segmentations
-        tr._run_episode(warm + 2 * 669)
+    while tr.t < warm + 2 * N:  # past warm-up and two segmentations
+        tr._run_episode(warm + 2 * N)
     return tr
 
 
