@@ -361,6 +361,13 @@ class DDPG(AgentState):
         np.multiply(discount, self._gamma, out=discount)
         return obs, act, rew, next_obs, discount
 
+    def _weights(self, weights: Any, k: int) -> np.ndarray:
+        """The IS weights of a batch of ``k``: finite, >= 0, in the agent's dtype."""
+        w = self._array(weights, "weights", (k,))
+        if (w < 0).any():
+            raise ValueError("weights must be >= 0")
+        return w
+
     # -- acting ----------------------------------------------------------------------------
 
     def act(self, obs: Any) -> np.ndarray:
@@ -451,9 +458,7 @@ class DDPG(AgentState):
             batch.obs, batch.act, batch.rew, batch.next_obs, batch.done
         )
         k = obs.shape[0]
-        w = self._array(weights, "weights", (k,))
-        if (w < 0).any():
-            raise ValueError("weights must be >= 0")
+        w = self._weights(weights, k)
         buf = self._update_buf
         if buf is None or buf.capacity < k:
             buf = self._update_buf = _Buffers(self, k, with_actor_step=True)
@@ -553,9 +558,7 @@ class DDPG(AgentState):
             batch.obs, batch.act, batch.rew, batch.next_obs, batch.done
         )
         k = obs.shape[0]
-        w = self._array(weights, "weights", (k,))
-        if (w < 0).any():
-            raise ValueError("weights must be >= 0")
+        w = self._weights(weights, k)
         buf = _Buffers(self, k, with_actor_step=True)
         buf.grad_q_mu[:k] = -1.0 / k
         losses = (self.last_critic_loss, self.last_actor_loss)
