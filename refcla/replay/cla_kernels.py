@@ -337,6 +337,69 @@ def segmentation(values, n_fresh, kappa, rank_segment, n_segments):
 
 
 @njit(cache=True)
+def _s_ptr_walk(lists, start, length, p, kappa, frozen, N):
+    """Alg. 3 l. 3–13 in ``List_s = lists[start : start + length]`` (``length >= 1``).
+
+    ``p`` is ``S_Ptr_s``. Returns ``(addr_cla, p, skips)``: the partner (``-1`` when
+    every member is frozen), the pointer after the walk and one more step, and the
+    frozen members stepped over.
+    """
+    skips = 0
+    addr_cla = lists[start + p]  # Alg. 3 l. 3
+    if frozen >= N:  # every address frozen: the walk below goes full circle
+        skips = length
+        addr_cla = -1
+    else:
+        addr_t = addr_cla  # Alg. 3 l. 4
+        d = addr_cla - kappa
+        d += N * (d < 0)
+        while d < frozen:  # Alg. 3 l. 5: addr_cla in the frozen region
+            p += 1  # Alg. 3 l. 6
+            if p == length:
+                p = 0
+            skips += 1
+            addr_cla = lists[start + p]  # Alg. 3 l. 7
+            if addr_cla == addr_t:  # Alg. 3 l. 8–11: full circle
+                addr_cla = -1
+                break
+            d = addr_cla - kappa
+            d += N * (d < 0)
+    # Alg. 3 l. 12: end of the S_Ptr walk.
+    p += 1  # Alg. 3 l. 13
+    if p == length:
+        p = 0
+    return addr_cla, p, skips
+
+
+@njit(cache=True)
+def _representatives(addresses, occupant, rep, pos):
+    """Samples of the same experience share a representative ``rep[i]``, the first of
+    them; ``pos[r]`` is where representative ``r``'s experience is, ``occupant[a]`` the
+    representative whose experience is at ``a`` (``-1``: none)."""
+    for i in range(addresses.shape[0]):
+        a = addresses[i]
+        r = occupant[a]
+        if r < 0:
+            r = i
+            occupant[a] = i
+            pos[i] = a
+        rep[i] = r
+
+
+@njit(cache=True)
+def _follow_swap(occupant, pos, addr_i, addr_cla):
+    """Follow the experiences through ``D[addr_i] <-> D[addr_cla]``: later samples act
+    where their experience now is."""
+    r_i = occupant[addr_i]
+    r_c = occupant[addr_cla]
+    occupant[addr_i] = r_c
+    occupant[addr_cla] = r_i
+    pos[r_i] = addr_cla
+    if r_c >= 0:
+        pos[r_c] = addr_i
+
+
+@njit(cache=True)
 def classification_swap(
     addresses,
     td,
@@ -399,17 +462,9 @@ def classification_swap(
     """
     K = addresses.shape[0]
     N = lists.shape[0]
-    # Samples of the same experience share a representative; pos[r]: where it is now.
     rep = out[ROW_REP]
     pos = out[ROW_POS]
-    for i in range(K):
-        a = addresses[i]
-        r = occupant[a]
-        if r < 0:
-            r = i
-            occupant[a] = i
-            pos[i] = a
-        rep[i] = r
+    _representatives(addresses, occupant, rep, pos)
     watch_cause = CAUSE_NONE
     watch_at = watch
     n_swaps = 0
@@ -419,35 +474,12 @@ def classification_swap(
         s = classify(abs(td[i]), lower_bounds)  # Alg. 3 l. 2
         out[ROW_SEGMENT, i] = s
         length = lengths[s]
-        start = starts[s]
         skips = 0
         addr_cla = -1
         if length > 0:
-            p = s_ptr[s]
-            addr_cla = lists[start + p]  # Alg. 3 l. 3
-            if frozen >= N:  # every address frozen: the walk below goes full circle
-                skips = length
-                addr_cla = -1
-            else:
-                addr_t = addr_cla  # Alg. 3 l. 4
-                d = addr_cla - kappa
-                d += N * (d < 0)
-                while d < frozen:  # Alg. 3 l. 5: addr_cla in the frozen region
-                    p += 1  # Alg. 3 l. 6
-                    if p == length:
-                        p = 0
-                    skips += 1
-                    addr_cla = lists[start + p]  # Alg. 3 l. 7
-                    if addr_cla == addr_t:  # Alg. 3 l. 8–11: full circle
-                        addr_cla = -1
-                        break
-                    d = addr_cla - kappa
-                    d += N * (d < 0)
-            # Alg. 3 l. 12: end of the S_Ptr walk.
-            p += 1  # Alg. 3 l. 13
-            if p == length:
-                p = 0
-            s_ptr[s] = p
+            addr_cla, s_ptr[s], skips = _s_ptr_walk(
+                lists, starts[s], length, s_ptr[s], kappa, frozen, N
+            )
         out[ROW_SKIPS, i] = skips
         tally[TALLY_FROZEN_SKIPS] += skips
         d_i = addr_i - kappa
@@ -466,14 +498,7 @@ def classification_swap(
             out[ROW_SWAP_A, n_swaps] = addr_i
             out[ROW_SWAP_B, n_swaps] = addr_cla
             n_swaps += 1
-            # Follow the experiences: later samples act where their experience now is.
-            r_i = occupant[addr_i]
-            r_c = occupant[addr_cla]
-            occupant[addr_i] = r_c
-            occupant[addr_cla] = r_i
-            pos[r_i] = addr_cla
-            if r_c >= 0:
-                pos[r_c] = addr_i
+            _follow_swap(occupant, pos, addr_i, addr_cla)
             if watch_at == addr_i:  # the watched experience moves too
                 watch_at = addr_cla
                 if watch_cause == CAUSE_NONE:

@@ -155,6 +155,26 @@ def allocated_bytes(
     return {"nbytes": nbytes, "lifetime_nbytes": 16 * N + 4 * 64 * 8 + 8}
 
 
+def _table_one(scheme: str, N: int, phi: float, extra_records: float) -> dict:
+    """Table I per N steps: memory in transitions, inferences, sorted and listed elements."""
+    if scheme == "per+cla":
+        n = n_fresh(N, phi)
+        return {
+            "period_steps": N,
+            "memory_transitions": N + extra_records,
+            "inferences": N + n,
+            "sorted_elements": n,
+            "listed_elements": N,
+        }
+    return {
+        "period_steps": N,
+        "memory_transitions": float(N),
+        "inferences": N,
+        "sorted_elements": N if scheme != "uniform" else 0,
+        "listed_elements": 0,
+    }
+
+
 def memory_report(
     task: str,
     scheme: str,
@@ -206,23 +226,7 @@ def memory_report(
     total_words = records_words + extra["total"]
     total_bytes = total_words * WORD_BYTES
     M = int(math.floor(total_words / W + 0.5))
-    if cla:
-        n = n_fresh(N, phi)
-        table = {
-            "period_steps": N,
-            "memory_transitions": N + extra["total"] / W,
-            "inferences": N + n,
-            "sorted_elements": n,
-            "listed_elements": N,
-        }
-    else:
-        table = {
-            "period_steps": N,
-            "memory_transitions": float(N),
-            "inferences": N,
-            "sorted_elements": N if scheme != "uniform" else 0,
-            "listed_elements": 0,
-        }
+    table = _table_one(scheme, N, phi, extra["total"] / W)
     dtype_name = check_dtype(dtype)
     allocated = allocated_bytes(scheme, N, obs_dim, act_dim, S, float(phi), dtype_name)
     return {

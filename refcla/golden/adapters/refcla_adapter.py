@@ -36,6 +36,25 @@ def _f64(x: Any) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(x, dtype=np.float64).reshape(-1))
 
 
+def _swap_batch(
+    addrs: np.ndarray,
+    td: np.ndarray,
+    segmentation: tuple,
+    s_ptr: np.ndarray,
+    kappa: int,
+    frozen: int,
+    out: np.ndarray,
+    occupant: np.ndarray,
+) -> int:
+    """One mini-batch of Alg. 3 (``classification_swap``, no watched address); the swaps."""
+    from refcla.replay.cla_kernels import N_TALLIES, classification_swap
+
+    lower_bounds, starts, lengths, lists = segmentation
+    tally = np.zeros(N_TALLIES, dtype=np.int64)
+    args = (lower_bounds, starts, lengths, lists, s_ptr, kappa, frozen, -1, out, occupant, tally)
+    return int(classification_swap(addrs, td, *args)[0])
+
+
 class RefclaAdapter:
     """Adapter over refcla's own modules (it must pass every golden case)."""
 
@@ -283,23 +302,8 @@ class RefclaAdapter:
             td = _f64(step["td_abs"])
             K = addrs.size
             out = np.zeros((k.N_ROWS, max(1, K)), dtype=np.int64)
-            n = int(
-                k.classification_swap(
-                    addrs,
-                    td,
-                    lower_bounds,
-                    starts,
-                    lengths,
-                    lists,
-                    ptr,
-                    self._kappa(step),
-                    frozen,
-                    -1,
-                    out,
-                    occupant,
-                    np.zeros(k.N_TALLIES, dtype=np.int64),
-                )[0]
-            )
+            segmentation = (lower_bounds, starts, lengths, lists)
+            n = _swap_batch(addrs, td, segmentation, ptr, self._kappa(step), frozen, out, occupant)
             swaps = np.stack([out[k.ROW_SWAP_A, :n], out[k.ROW_SWAP_B, :n]], axis=1)
             for a, b in swaps:
                 cont[a], cont[b] = cont[b], cont[a]
