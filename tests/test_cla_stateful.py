@@ -482,4 +482,5 @@ def test_old_property_names_warn_and_equal_the_new_ones():
     assert np.array_equal(buf.flat_lists, np.concatenate(buf.lists()))
     with pytest.warns(DeprecationWarning, match="tanh_c"):
         old = ClassifiedReplay(8, 2, 1, C=2.0)
-    assert old.tanh_c == old.C == 2.0
+    with pytest.warns(DeprecationWarning, match="tanh_c"):
+        assert old.tanh_c == old.C == 2.0

@@ -393,7 +393,8 @@ class ClassifiedReplay(ClaCheckpoint, PrioritizedReplay):
 
     @property
     def C(self) -> float:  # noqa: N802 (the 0.1 name)
-        """C of Eq. (9) (the 0.1 name of ``tanh_c``)."""
+        """Deprecated name of ``tanh_c``."""
+        _deprecated("C", "tanh_c")
         return self._C
 
     @property

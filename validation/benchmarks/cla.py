@@ -147,7 +147,7 @@ def _filled(cls, n: int, rng: np.random.Generator, **kw):
 
 def bench_buffers(n: int, repeats: int, block: int, rng: np.random.Generator) -> dict:
     per = _filled(PrioritizedReplay, n, rng)
-    cla_buf = _filled(ClassifiedReplay, n, rng, n_segments=S, C=C, frozen_fraction=F_FRAC)
+    cla_buf = _filled(ClassifiedReplay, n, rng, n_segments=S, tanh_c=C, frozen_fraction=F_FRAC)
     fresh = rng.exponential(size=cla_buf.n_fresh)
 
     def td_fn(obs, act, rew, next_obs, done):
