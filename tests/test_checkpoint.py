@@ -417,15 +417,15 @@ def test_lifetime_noise_and_beta_state_dicts():
     with pytest.raises(ValueError, match="n_records"):
         LifetimeTracker(4).load_state_dict(bad)
 
-    ou = OrnsteinUhlenbeck(2, dt=1.0)
+    ou = OrnsteinUhlenbeck(2, ou_dt=1.0)
     ou.sample(np.random.default_rng(0))
     state = ou.state_dict()
     assert set(state) == {"x", "mu", "theta", "sigma", "dt", "dtype"}
-    other = OrnsteinUhlenbeck(2, dt=1.0)
+    other = OrnsteinUhlenbeck(2, ou_dt=1.0)
     other.load_state_dict(state)
     np.testing.assert_array_equal(other.state, ou.state)
     with pytest.raises(ValueError, match="dt"):
-        OrnsteinUhlenbeck(2, dt=0.5).load_state_dict(state)
+        OrnsteinUhlenbeck(2, ou_dt=0.5).load_state_dict(state)
 
     beta = BetaSchedule()
     for _ in range(5):
@@ -442,6 +442,6 @@ def test_lifetime_noise_and_beta_state_dicts():
     b2.load_state_dict(s)
     assert b2.step() == beta.step()
     with pytest.raises(ValueError, match="start"):
-        BetaSchedule(start=0.5).load_state_dict(s)
+        BetaSchedule(beta0=0.5).load_state_dict(s)
     with pytest.raises(ValueError, match="n_batches"):
         BetaSchedule().load_state_dict({**s, "n_batches": True})

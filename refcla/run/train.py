@@ -41,7 +41,6 @@ state, so a resumed run continues bit for bit.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -54,7 +53,7 @@ from tqdm import tqdm
 from refcla import __version__, envs
 from refcla.agent import DDPG, OrnsteinUhlenbeck
 from refcla.envs import flat_observation
-from refcla.replay import BetaSchedule, make_replay, scheme_options
+from refcla.replay import BetaSchedule, SegmentedReplay, make_replay
 from refcla.replay.sumtree import tree_size
 from refcla.run.checkpoint import (
     TRAIN_STATE_FORMAT,
@@ -185,16 +184,16 @@ class Trainer:
             self.spec.act_dim,
             self.spec.action_bound,
             np.random.default_rng(init_ss),
-            **dataclasses.asdict(c.agent),
+            c.agent,
             dtype=dtype,
         )
         # Alg. 1 l. 3–4: the buffer D, p_1 = 1, κ = 0.
-        self.replay = _build_replay(c, self.spec, dtype)
-        r, n = c.replay, c.noise
-        self.noise = OrnsteinUhlenbeck(
-            self.spec.act_dim, theta=n.ou_theta, sigma=n.ou_sigma, dt=n.ou_dt
-        )
-        self.beta = BetaSchedule(start=r.beta0, increment=r.beta_increment, end=1.0)
+        n = c.resolved_capacity()
+        obs_dim, act_dim = self.spec.obs_dim, self.spec.act_dim
+        self.replay = make_replay(c.scheme, n, obs_dim, act_dim, c.replay, dtype=dtype)
+        self._segmented = isinstance(self.replay, SegmentedReplay)  # per+cla: Alg. 2, 3
+        self.noise = OrnsteinUhlenbeck(act_dim, c.noise)
+        self.beta = BetaSchedule.from_config(c.replay)
         self.noise_rng = np.random.default_rng(noise_ss)
         self.sample_rng = np.random.default_rng(sample_ss)
         self.warmup_rng = np.random.default_rng(warm_ss)
@@ -249,7 +248,7 @@ class Trainer:
             # Alg. 1 l. 12: GenerateSegmentation (per+cla: when the write filled N − 1).
             # Segment before this step's update: l. 12 precedes l. 13, so the boundaries
             # see the networks that produced the priorities being classified.
-            if self.replay.segmentation_due:
+            if self._segmented and self.replay.segmentation_due:
                 self.replay.segment(self.agent.td_errors)
             if self.t > c.warmup and self.replay.size >= K:
                 self._update(exploring)
@@ -267,8 +266,8 @@ class Trainer:
             raise DivergenceError(f"non-finite values at step {self.t}: {exc}") from exc
         if exploring:
             self.replay.update_priorities(batch.indices, td)  # Alg. 1 l. 16–17
-        else:
-            _update_without_swaps(self.replay, batch.indices, td)
+        else:  # after explore_until (paper Fig. 5): Eq. (6) without Alg. 3
+            self.replay.update_priorities_no_swap(batch.indices, td)
         self.n_updates += 1
 
     def _check_env_values(self, rew: float, next_obs: np.ndarray, exc: Exception) -> None:
@@ -420,7 +419,7 @@ class Trainer:
     def lifetime_arrays(self) -> dict:
         """Arrays for Figs. 4–5: lifetimes at overwrite and the frozen-boundary records."""
         arrays: dict = {}
-        tracker = getattr(self.replay, "lifetime", None)
+        tracker = self.replay.lifetime
         if tracker is not None:
             arrays.update(
                 lifetime=tracker.lifetimes(),
@@ -428,9 +427,8 @@ class Trainer:
                 overwrite_step=tracker.overwrite_steps(),
                 swaps=tracker.swap_counts(),
             )
-        records = getattr(self.replay, "boundary_records", None)
-        if callable(records):
-            for k, v in records().items():
+        if self._segmented:
+            for k, v in self.replay.boundary_records().items():
                 arrays[f"boundary_{k}"] = np.asarray(v)
         return arrays
 
@@ -514,24 +512,6 @@ class Trainer:
         trainer.wall = st.wall
         trainer.log = Log(st.episodes, st.evals)
         return trainer
-
-
-def _update_without_swaps(replay: object, indices: np.ndarray, td: np.ndarray) -> None:
-    """Priority update with CLA switched off (after ``explore_until``, paper Fig. 5)."""
-    inner = getattr(replay, "per", None)
-    (inner if inner is not None else replay).update_priorities(indices, td)
-
-
-def _build_replay(c: TrainConfig, spec: envs.TaskInfo, dtype: type):
-    """The buffer of ``c.scheme`` from ``c.replay`` (the options its constructor takes)."""
-    r = c.replay
-    options = dict(alpha=r.alpha, epsilon=r.epsilon, dtype=dtype, weight_norm=r.weight_norm)
-    if c.scheme == "per+cla":
-        options.update(n_segments=r.n_segments, phi=r.phi, frozen_fraction=r.frozen_fraction)
-        options["C"] = r.tanh_c
-    accepted = scheme_options(c.scheme)
-    options = {k: v for k, v in options.items() if k in accepted}
-    return make_replay(c.scheme, c.resolved_capacity(), spec.obs_dim, spec.act_dim, **options)
 
 
 def _int_seed(ss: np.random.SeedSequence) -> int:
