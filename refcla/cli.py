@@ -225,7 +225,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         trainer = Trainer(config)  # allocates; fails before anything is written
     for note in trainer.config.notes():
         print(f"refcla train: note: {note}", file=sys.stderr)
-    from refcla.run.sweep import RunLockedError, run_lock
+    from refcla.run.lock import RunLockedError, run_lock
 
     try:
         with run_lock(out):  # one writer per run folder, sweeps included (decision K4)

@@ -271,7 +271,7 @@ def test_memory_argument_types(work, capsys, extra, needles):
         (dict(phi=float("nan")), ValueError, "phi"),
         (dict(phi=1.5), ValueError, "phi"),
         (dict(task="cartpole"), ValueError, "task"),
-        (dict(scheme=None), ValueError, "scheme"),
+        (dict(scheme=None), TypeError, r"scheme must be one of \[.*\], got NoneType"),
         (dict(dtype="int64"), ValueError, "dtype"),
         (dict(dtype=object()), TypeError, "dtype"),
     ],

@@ -67,7 +67,7 @@ def _cache_files(folder: Path) -> list[Path]:
 
 @pytest.mark.parametrize("numba_first", [False, True], ids=["refcla-first", "numba-first"])
 def test_numba_cache_goes_to_the_user_cache_not_the_package(tmp_path, numba_first):
-    """Issue 12 §1: the cache left in site-packages/refcla shadowed a later editable install."""
+    """A cache left in site-packages/refcla must not shadow a later editable install."""
     site = _package_copy(tmp_path)
     xdg = tmp_path / "xdg"
     pre = "import numba" if numba_first else ""

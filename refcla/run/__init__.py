@@ -1,8 +1,11 @@
 """The run layer: Algorithm 1 and everything around a training run.
 
-``refcla.run.train`` (``TrainConfig``, ``Trainer``, checkpoints) and ``refcla.run.sweep``
-(grids of runs, workers, resumption, tidy tables). It is the only layer that knows the
-environments, the replay layer and the agent layer together.
+``config`` (``TrainConfig``: the run's fields and the layer configs it composes),
+``train`` (``Trainer``), ``checkpoint`` (the pickle-free file and a run's state in it),
+``logs`` (episode and evaluation rows), ``spec`` (sweep specs, their expansion and run
+ids), ``sweep`` (workers, backends, resumption), ``lock`` (one writer per run folder) and
+``tables`` (tidy tables). It is the only layer that knows the environments, the replay
+layer and the agent layer together.
 """
 
 from __future__ import annotations
@@ -10,7 +13,7 @@ from __future__ import annotations
 import importlib
 
 _PUBLIC = {
-    "TrainConfig": "train",
+    "TrainConfig": "config",
     "Trainer": "train",
     "run_sweep": "sweep",
 }

@@ -211,48 +211,9 @@ def resolve_spec(
     keep = spec.get("keep_checkpoints", False)
     if not isinstance(keep, bool):
         raise ValueError(f"keep_checkpoints must be true or false, got {keep!r}")
-    out_grids = []
-    for g, grid in enumerate(grids):
-        where = f"grid[{g}]"
-        if not isinstance(grid, dict):
-            raise ValueError(f"{where} must be a table")
-        bad = set(grid) - _GRID_KEYS
-        if bad:
-            raise ValueError(f"{where}: unknown keys {sorted(bad)}; allowed: {sorted(_GRID_KEYS)}")
-        gconf = grid.get("config", {})
-        if not isinstance(gconf, dict) or set(gconf) & set(_AXES):
-            raise ValueError(f"{where}.config must be a table of non-axis TrainConfig fields")
-        label = grid.get("label")
-        if label is not None and not isinstance(label, str):
-            raise ValueError(f"{where}.label must be a string, got {label!r}")
-        tasks = _as_list(grid.get("task", "inverted_pendulum"))
-        schemes = _as_list(grid.get("scheme", "per+cla"))
-        for axis, values in (("task", tasks), ("scheme", schemes)):
-            if not values or not all(isinstance(v, str) and v for v in values):
-                raise ValueError(f"{where}.{axis} must be a string or a list of strings")
-        capacities = _as_list(grid.get("capacity", None))
-        for cap in capacities:
-            _check_capacity(cap, f"{where}.capacity")
-        phis = _as_list(grid.get("phi", 1.0))
-        for phi in phis:
-            try:
-                ReplayConfig(phi=phi)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"{where}.{exc}") from None
-        gseeds = _seed_list(grid["seed"], f"{where}.seed") if "seed" in grid else top_seeds
-        if "seed" in grid and seeds is not None:
-            gseeds = top_seeds
-        out_grids.append(
-            {
-                "label": label,
-                "task": tasks,
-                "scheme": schemes,
-                "capacity": capacities,
-                "phi": [float(p) for p in phis],
-                "seed": gseeds,
-                "config": dict(gconf),
-            }
-        )
+    out_grids = [
+        _resolve_grid(grid, f"grid[{g}]", top_seeds, seeds) for g, grid in enumerate(grids)
+    ]
     return {
         "name": name,
         "description": str(spec.get("description", "")),
@@ -261,6 +222,47 @@ def resolve_spec(
         "full": bool(full),
         "config": config,
         "grid": out_grids,
+    }
+
+
+def _resolve_grid(grid: object, where: str, top_seeds: list[int], seeds: int | None) -> dict:
+    """One ``[[grid]]`` table checked and normalised (every axis a list)."""
+    if not isinstance(grid, dict):
+        raise ValueError(f"{where} must be a table")
+    bad = set(grid) - _GRID_KEYS
+    if bad:
+        raise ValueError(f"{where}: unknown keys {sorted(bad)}; allowed: {sorted(_GRID_KEYS)}")
+    gconf = grid.get("config", {})
+    if not isinstance(gconf, dict) or set(gconf) & set(_AXES):
+        raise ValueError(f"{where}.config must be a table of non-axis TrainConfig fields")
+    label = grid.get("label")
+    if label is not None and not isinstance(label, str):
+        raise ValueError(f"{where}.label must be a string, got {label!r}")
+    tasks = _as_list(grid.get("task", "inverted_pendulum"))
+    schemes = _as_list(grid.get("scheme", "per+cla"))
+    for axis, values in (("task", tasks), ("scheme", schemes)):
+        if not values or not all(isinstance(v, str) and v for v in values):
+            raise ValueError(f"{where}.{axis} must be a string or a list of strings")
+    capacities = _as_list(grid.get("capacity", None))
+    for cap in capacities:
+        _check_capacity(cap, f"{where}.capacity")
+    phis = _as_list(grid.get("phi", 1.0))
+    for phi in phis:
+        try:
+            ReplayConfig(phi=phi)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}.{exc}") from None
+    gseeds = _seed_list(grid["seed"], f"{where}.seed") if "seed" in grid else top_seeds
+    if "seed" in grid and seeds is not None:
+        gseeds = top_seeds
+    return {
+        "label": label,
+        "task": tasks,
+        "scheme": schemes,
+        "capacity": capacities,
+        "phi": [float(p) for p in phis],
+        "seed": gseeds,
+        "config": dict(gconf),
     }
 
 

@@ -59,12 +59,9 @@ runs therefore do not resume from checkpoints.
 
 Run-folder lock
 ---------------
-Whoever trains into a run folder holds an exclusive ``flock`` on ``<run dir>/.lock``
-(:func:`run_lock`; the file records the holder's pid): the worker of a sweep for the
-duration of the run, and :func:`train_run` itself. A second sweep, or a ``train_run``,
-on a folder that is locked fails that run with :class:`RunLockedError` ("run folder ...
-is locked by pid N") and writes nothing into it; the sweep's other runs go on. The lock
-is released by the kernel when its holder exits, however it exits.
+Whoever trains into a run folder holds its lock (:mod:`refcla.run.lock`): a second
+sweep, or a ``train_run``, on a locked folder fails that run with
+:class:`RunLockedError` and writes nothing into it; the sweep's other runs go on.
 
 This module imports only the standard library at import time, so that building the
 ``refcla`` parser (``add_sweep_parser``) stays cheap.
@@ -86,6 +83,7 @@ import traceback
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
+from refcla.run.lock import LOCK_NAME, RunLockedError, locked_message, run_lock
 from refcla.run.spec import (
     DEFAULT_RUN,
     Run,
@@ -104,6 +102,7 @@ from refcla.run.tables import collect, is_complete, write_atomic
 __all__ = [
     "BLAS_ENV",
     "DEFAULT_RUN",
+    "LOCK_NAME",
     "config_hash",
     "equal_memory_capacity",
     "run_id",
@@ -126,84 +125,6 @@ __all__ = [
 
 #: Thread limits every worker starts with: one BLAS thread per run.
 BLAS_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-
-
-# --------------------------------------------------------------------------- run-folder lock
-
-#: Name of the lock file in a run folder.
-LOCK_NAME = ".lock"
-
-# Run folders whose lock this process holds: real path -> lock file descriptor. A flock
-# belongs to an open file, so a second open in the same process would conflict with the
-# first; run_lock is re-entrant instead (the sweep worker, then train_run, take it).
-_HELD_LOCKS: dict[str, int] = {}
-
-
-class RunLockedError(RuntimeError):
-    """A run folder is locked by another writer (a sweep worker or a ``train_run``)."""
-
-
-def _lock_holder(fd: int) -> str:
-    try:
-        os.lseek(fd, 0, os.SEEK_SET)
-        text = os.read(fd, 64).decode("ascii", "replace").strip()
-    except OSError:
-        text = ""
-    return text if text.isdigit() else "?"
-
-
-@contextlib.contextmanager
-def run_lock(run_dir: str | os.PathLike) -> Iterator[Path]:
-    """Hold the exclusive lock of ``run_dir`` (``run_dir/.lock``, created if needed).
-
-    Non-blocking: raises :class:`RunLockedError` naming the folder and the holder's pid
-    when another process (or another open of the lock file) holds it. The lock file
-    then is left as it was. Re-entrant within one process. ``run_dir`` is created when
-    missing. Without ``fcntl`` (Windows) nothing is locked.
-    """
-    path = Path(run_dir)
-    key = os.path.realpath(path)
-    if key in _HELD_LOCKS:
-        yield path
-        return
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - Windows: no advisory locks
-        yield path
-        return
-    path.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        holder = _lock_holder(fd)
-        os.close(fd)
-        raise RunLockedError(
-            f"run folder {path} is locked by pid {holder} (another sweep or training is "
-            "writing into it)"
-        ) from None
-    except BaseException:
-        os.close(fd)
-        raise
-    try:
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        _HELD_LOCKS[key] = fd
-        yield path
-    finally:
-        _HELD_LOCKS.pop(key, None)
-        os.close(fd)  # releases the flock
-
-
-def _locked_message(run_dir: Path) -> str | None:
-    """The :class:`RunLockedError` text if another writer holds ``run_dir``, else None."""
-    if not run_dir.is_dir() or not (run_dir / LOCK_NAME).exists():
-        return None
-    try:
-        with run_lock(run_dir):
-            return None
-    except RunLockedError as exc:
-        return str(exc)
 
 
 def _checkpoint_name() -> str:
@@ -513,89 +434,104 @@ def run_sweep(
     write_atomic(out / "spec.json", json.dumps(spec, indent=2, sort_keys=True) + "\n")
     skipped = [r.run_id for r in runs if is_complete(out / "runs" / r.run_id)]
     pending = [r for r in runs if r.run_id not in set(skipped)]
-    attempts = {r.run_id: 0 for r in pending}
-    completed: list[str] = []
-    failed: dict = {}
-    bar = None
+    book = _Bookkeeping(out, spec["keep_checkpoints"], retries, log, pending)
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(runs), initial=len(skipped), unit="run", dynamic_ncols=True)
-
-    def give_up_locked(rid: str, err: str) -> None:
-        # Another writer owns the folder: report, write nothing there, do not retry.
-        failed[rid] = err
-        log(f"run {rid} not started: {err}")
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(failed=len(failed))
-
+        book.bar = tqdm(total=len(runs), initial=len(skipped), unit="run", dynamic_ncols=True)
     try:
         workers = jobs or os.cpu_count() or 1
         round_ = pending
         while round_:
-            tasks = []
-            for r in round_:
-                attempts[r.run_id] += 1
-                rdir = out / "runs" / r.run_id
-                locked = _locked_message(rdir)
-                if locked is not None:
-                    give_up_locked(r.run_id, locked)
-                    continue
-                rdir.mkdir(parents=True, exist_ok=True)
-                (rdir / "error.txt").unlink(missing_ok=True)
-                tasks.append((r, str(rdir)))
+            tasks = book.start_round(round_)
             if not tasks:
                 break
             if backend == "local":
                 stream = _local_backend(tasks, run, min(workers, len(tasks)))
             else:
                 stream = _ray_backend(tasks, run, jobs, address)
-            retry = []
             by_id = {r.run_id: r for r in round_}
-            for outcome in stream:
-                rdir = out / "runs" / outcome.run_id
-                if outcome.files is not None and not outcome.locked:
-                    try:
-                        with run_lock(rdir):
-                            for name, data in outcome.files.items():
-                                (rdir / name).write_bytes(data)
-                    except RunLockedError as exc:
-                        outcome = Outcome(outcome.run_id, False, error=str(exc), locked=True)
-                if outcome.locked:
-                    give_up_locked(outcome.run_id, outcome.error or "run folder locked")
-                    continue
-                if outcome.ok and is_complete(rdir):
-                    completed.append(outcome.run_id)
-                    failed.pop(outcome.run_id, None)
-                    if not spec["keep_checkpoints"]:
-                        with contextlib.suppress(RunLockedError), run_lock(rdir):
-                            (rdir / _checkpoint_name()).unlink(missing_ok=True)
-                    if bar is not None:
-                        bar.update(1)
-                else:
-                    err = outcome.error or "run function returned without summary.json"
-                    failed[outcome.run_id] = err
-                    (rdir / "error.txt").write_text(err)
-                    n = attempts[outcome.run_id]
-                    last = err.strip().splitlines()[-1] if err.strip() else "?"
-                    again = n <= retries
-                    log(
-                        f"run {outcome.run_id} failed (attempt {n}): {last}"
-                        + ("; retrying" if again else "; giving up")
-                    )
-                    if again:
-                        retry.append(by_id[outcome.run_id])
-                    elif bar is not None:
-                        bar.update(1)
-                if bar is not None:
-                    bar.set_postfix(failed=len(failed))
-            round_ = retry
+            round_ = [by_id[rid] for rid in (book.finish(o) for o in stream) if rid is not None]
     finally:
-        if bar is not None:
-            bar.close()
-    collect(out, runs, attempts)
-    return SweepReport(out, runs, skipped, completed, failed, attempts, time.perf_counter() - start)
+        if book.bar is not None:
+            book.bar.close()
+    collect(out, runs, book.attempts)
+    elapsed = time.perf_counter() - start
+    return SweepReport(out, runs, skipped, book.completed, book.failed, book.attempts, elapsed)
+
+
+class _Bookkeeping:
+    """The driver's record of one sweep: attempts, completions, failures, the progress bar."""
+
+    def __init__(
+        self, out: Path, keep_checkpoints: bool, retries: int, log: Callable, pending: list
+    ) -> None:
+        self.out, self.keep, self.retries, self.log = out, keep_checkpoints, retries, log
+        self.attempts = {r.run_id: 0 for r in pending}
+        self.completed: list[str] = []
+        self.failed: dict = {}
+        self.bar = None
+
+    def _tick(self, done: bool) -> None:
+        if self.bar is not None:
+            if done:
+                self.bar.update(1)
+            self.bar.set_postfix(failed=len(self.failed))
+
+    def _give_up_locked(self, rid: str, err: str) -> None:
+        # Another writer owns the folder: report, write nothing there, do not retry.
+        self.failed[rid] = err
+        self.log(f"run {rid} not started: {err}")
+        self._tick(True)
+
+    def start_round(self, round_: list[Run]) -> list[tuple[Run, str]]:
+        """The (run, folder) tasks of a round; runs whose folder is locked fail at once."""
+        tasks = []
+        for r in round_:
+            self.attempts[r.run_id] += 1
+            rdir = self.out / "runs" / r.run_id
+            locked = locked_message(rdir)
+            if locked is not None:
+                self._give_up_locked(r.run_id, locked)
+                continue
+            rdir.mkdir(parents=True, exist_ok=True)
+            (rdir / "error.txt").unlink(missing_ok=True)
+            tasks.append((r, str(rdir)))
+        return tasks
+
+    def finish(self, outcome: Outcome) -> str | None:
+        """Record one attempt's outcome; return the run id if it is to be retried."""
+        rdir = self.out / "runs" / outcome.run_id
+        if outcome.files is not None and not outcome.locked:
+            try:
+                with run_lock(rdir):
+                    for name, data in outcome.files.items():
+                        (rdir / name).write_bytes(data)
+            except RunLockedError as exc:
+                outcome = Outcome(outcome.run_id, False, error=str(exc), locked=True)
+        if outcome.locked:
+            self._give_up_locked(outcome.run_id, outcome.error or "run folder locked")
+            return None
+        if outcome.ok and is_complete(rdir):
+            self.completed.append(outcome.run_id)
+            self.failed.pop(outcome.run_id, None)
+            if not self.keep:
+                with contextlib.suppress(RunLockedError), run_lock(rdir):
+                    (rdir / _checkpoint_name()).unlink(missing_ok=True)
+            self._tick(True)
+            return None
+        err = outcome.error or "run function returned without summary.json"
+        self.failed[outcome.run_id] = err
+        (rdir / "error.txt").write_text(err)
+        n = self.attempts[outcome.run_id]
+        last = err.strip().splitlines()[-1] if err.strip() else "?"
+        again = n <= self.retries
+        self.log(
+            f"run {outcome.run_id} failed (attempt {n}): {last}"
+            + ("; retrying" if again else "; giving up")
+        )
+        self._tick(not again)
+        return outcome.run_id if again else None
 
 
 # --------------------------------------------------------------------------- command line
