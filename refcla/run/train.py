@@ -53,8 +53,7 @@ from tqdm import tqdm
 from refcla import __version__, envs
 from refcla.agent import DDPG, OrnsteinUhlenbeck
 from refcla.envs import flat_observation
-from refcla.replay import BetaSchedule, SegmentedReplay, make_replay
-from refcla.replay.sumtree import tree_size
+from refcla.replay import BetaSchedule, SegmentedReplay, make_replay, memory
 from refcla.run.checkpoint import (
     TRAIN_STATE_FORMAT,
     CheckpointError,
@@ -107,20 +106,21 @@ RUN_FILES = (
 def replay_bytes(config: TrainConfig) -> int:
     """Bytes the run's replay buffer allocates up front (storage, trees, lifetimes, CLA).
 
-    Computed from the task's observation and action sizes, the capacity and the dtype,
-    without allocating anything.
+    The replay layer's ``memory.allocated_bytes`` for the task's shapes, the capacity, S, φ
+    and the dtype; nothing is allocated.
     """
     spec = envs.TASKS[config.task]
-    n = config.resolved_capacity()
-    item = 8 if config.dtype == "float64" else 4
-    per_slot = (2 * spec.obs_dim + spec.act_dim + 1) * item + 1 + 8  # s, s', a, r; done; p
-    per_slot += 16  # lifetime birth and swap count
-    trees = 2 * tree_size(n) * 8
-    if config.replay.weight_norm == "global" or config.scheme == "per+smallest":
-        trees *= 2
-    if config.scheme == "per+cla":
-        per_slot += 3 * 8  # segment_of, list_addr, the follow scratch
-    return n * per_slot + trees
+    r = config.replay
+    sizes = memory.allocated_bytes(
+        config.scheme,
+        config.resolved_capacity(),
+        spec.obs_dim,
+        spec.act_dim,
+        n_segments=r.n_segments,
+        phi=r.phi,
+        dtype=config.dtype,
+    )
+    return sizes["nbytes"] + sizes["lifetime_nbytes"]
 
 
 def _available_memory() -> int | None:
