@@ -337,41 +337,6 @@ def segmentation(values, n_fresh, kappa, rank_segment, n_segments):
 
 
 @njit(cache=True)
-def _s_ptr_walk(lists, start, length, p, kappa, frozen, N):
-    """Alg. 3 l. 3–13 in ``List_s = lists[start : start + length]`` (``length >= 1``).
-
-    ``p`` is ``S_Ptr_s``. Returns ``(addr_cla, p, skips)``: the partner (``-1`` when
-    every member is frozen), the pointer after the walk and one more step, and the
-    frozen members stepped over.
-    """
-    skips = 0
-    addr_cla = lists[start + p]  # Alg. 3 l. 3
-    if frozen >= N:  # every address frozen: the walk below goes full circle
-        skips = length
-        addr_cla = -1
-    else:
-        addr_t = addr_cla  # Alg. 3 l. 4
-        d = addr_cla - kappa
-        d += N * (d < 0)
-        while d < frozen:  # Alg. 3 l. 5: addr_cla in the frozen region
-            p += 1  # Alg. 3 l. 6
-            if p == length:
-                p = 0
-            skips += 1
-            addr_cla = lists[start + p]  # Alg. 3 l. 7
-            if addr_cla == addr_t:  # Alg. 3 l. 8–11: full circle
-                addr_cla = -1
-                break
-            d = addr_cla - kappa
-            d += N * (d < 0)
-    # Alg. 3 l. 12: end of the S_Ptr walk.
-    p += 1  # Alg. 3 l. 13
-    if p == length:
-        p = 0
-    return addr_cla, p, skips
-
-
-@njit(cache=True)
 def _representatives(addresses, occupant, rep, pos):
     """Samples of the same experience share a representative ``rep[i]``, the first of
     them; ``pos[r]`` is where representative ``r``'s experience is, ``occupant[a]`` the
@@ -474,12 +439,35 @@ def classification_swap(
         s = classify(abs(td[i]), lower_bounds)  # Alg. 3 l. 2
         out[ROW_SEGMENT, i] = s
         length = lengths[s]
+        start = starts[s]
         skips = 0
         addr_cla = -1
         if length > 0:
-            addr_cla, s_ptr[s], skips = _s_ptr_walk(
-                lists, starts[s], length, s_ptr[s], kappa, frozen, N
-            )
+            p = s_ptr[s]
+            addr_cla = lists[start + p]  # Alg. 3 l. 3
+            if frozen >= N:  # every address frozen: the walk below goes full circle
+                skips = length
+                addr_cla = -1
+            else:
+                addr_t = addr_cla  # Alg. 3 l. 4
+                d = addr_cla - kappa
+                d += N * (d < 0)
+                while d < frozen:  # Alg. 3 l. 5: addr_cla in the frozen region
+                    p += 1  # Alg. 3 l. 6
+                    if p == length:
+                        p = 0
+                    skips += 1
+                    addr_cla = lists[start + p]  # Alg. 3 l. 7
+                    if addr_cla == addr_t:  # Alg. 3 l. 8–11: full circle
+                        addr_cla = -1
+                        break
+                    d = addr_cla - kappa
+                    d += N * (d < 0)
+            # Alg. 3 l. 12: end of the S_Ptr walk.
+            p += 1  # Alg. 3 l. 13
+            if p == length:
+                p = 0
+            s_ptr[s] = p
         out[ROW_SKIPS, i] = skips
         tally[TALLY_FROZEN_SKIPS] += skips
         d_i = addr_i - kappa

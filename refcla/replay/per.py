@@ -511,8 +511,11 @@ class PrioritizedReplay(PerCheckpoint):
     def _set_priorities(self, idx: np.ndarray, td: np.ndarray) -> None:
         """Eq. (6) at valid-typed ``idx``/``td``; the kernel checks the values (raises)."""
         code = replay_update(*self._update_args, self._size, idx, td)
-        if code == OK:
-            return
+        if code != OK:
+            self._update_failed(code)
+
+    def _update_failed(self, code: int) -> None:
+        """Raise the error of ``replay_update``'s status ``code`` (nothing was changed)."""
         if code == BAD_INDEX:
             raise ValueError(f"indices must lie in [0, size) = [0, {self._size})")
         if code == BAD_TD:
@@ -531,8 +534,21 @@ class PrioritizedReplay(PerCheckpoint):
         leaf, and every occurrence counts for the historical maximum. On any error
         nothing changes. ``ClassifiedReplay`` adds Alg. 3 after it.
         """
-        idx, td = self._update_arrays(indices, td_errors)
-        self._set_priorities(idx, td)
+        idx, td = indices, td_errors
+        # The fast path of _update_arrays and _set_priorities, written out: this is the
+        # training step's update for every scheme but per+cla (no extra Python calls).
+        if (
+            type(idx) is not np.ndarray
+            or type(td) is not np.ndarray
+            or idx.dtype is not _INT64
+            or td.dtype is not _FLOAT64
+            or idx.ndim != 1
+            or td.shape != idx.shape
+        ):
+            idx, td = self._coerce_update(indices, td_errors)
+        code = replay_update(*self._update_args, self._size, idx, td)
+        if code != OK:
+            self._update_failed(code)
 
     def update_priorities_no_swap(self, indices: object, td_errors: object) -> None:
         """``update_priorities`` without anything a subclass adds after Eq. (6).
