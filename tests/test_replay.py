@@ -430,11 +430,13 @@ def test_pickle_round_trip_continues_identically():
     assert clone.get([20]).rew[0] == 7.0 and clone.priorities()[3] == 9.0 + clone.epsilon
 
 
-def test_segmentation_hooks_are_inert():
+def test_segmentation_hooks_are_inert_and_deprecated():
     r = filled(3)
-    assert r.segmentation_due is False
+    with pytest.warns(DeprecationWarning, match="SegmentedReplay"):
+        assert r.segmentation_due is False
     snap = snapshot(r)
-    assert r.segment(lambda *a: None) is None
+    with pytest.warns(DeprecationWarning, match="SegmentedReplay"):
+        assert r.segment(lambda *a: None) is None
     assert_same(snap, snapshot(r))
 
 

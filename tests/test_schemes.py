@@ -8,6 +8,7 @@ import pytest
 from refcla import cli
 from refcla.replay.cla import ClassifiedReplay
 from refcla.replay.per import PrioritizedReplay
+from refcla.replay.protocols import ReplayBuffer, SegmentedReplay
 from refcla.replay.schemes import SCHEMES, make_replay, scheme_options
 
 
@@ -63,9 +64,11 @@ def test_every_scheme_has_the_training_loop_interface(scheme):
     assert buf.lifetime is None and buf.nbytes > 0
     b = buf.sample(4, np.random.default_rng(0), 0.4)
     assert b.obs.dtype == np.float32
-    if buf.segmentation_due:
+    assert isinstance(buf, ReplayBuffer)
+    assert isinstance(buf, SegmentedReplay) == (scheme == "per+cla")
+    if isinstance(buf, SegmentedReplay) and buf.segmentation_due:
         buf.segment(lambda o, a, r, o2, d: np.ones(o.shape[0]))
-    assert not buf.segmentation_due
+        assert not buf.segmentation_due
     buf.update_priorities(b.indices, np.ones(4))
     assert set(scheme_options(scheme)) >= {"epsilon", "dtype", "weight_norm"}
 
