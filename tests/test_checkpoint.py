@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 
 from refcla.agent.noise import OrnsteinUhlenbeck
+from refcla.replay.beta import BetaSchedule
 from refcla.replay.cla import ClassifiedReplay
 from refcla.replay.lifetime import LifetimeTracker
-from refcla.replay.per import BetaSchedule, PrioritizedReplay
+from refcla.replay.per import PrioritizedReplay
 from refcla.replay.schemes import make_replay
 from refcla.run.train import (
     CHECKPOINT_NAME,
@@ -353,7 +354,7 @@ def _filled(scheme: str, n: int = 40, **kw):
         buf.add(
             rng.normal(size=3), rng.normal(size=2), float(rng.normal()), rng.normal(size=3), False
         )
-    if getattr(buf, "segmentation_due", False):
+    if isinstance(buf, ClassifiedReplay) and buf.segmentation_due:
         buf.segment(lambda o, a, r, o2, d: r * 2.0)
     for _ in range(3):
         b = buf.sample(8, rng, 0.5)
