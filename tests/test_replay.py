@@ -430,14 +430,19 @@ def test_pickle_round_trip_continues_identically():
     assert clone.get([20]).rew[0] == 7.0 and clone.priorities()[3] == 9.0 + clone.epsilon
 
 
-def test_segmentation_hooks_are_inert_and_deprecated():
+def test_plain_per_is_not_a_segmented_buffer():
+    import warnings
+
+    from refcla.replay import ClassifiedReplay
+    from refcla.replay.protocols import ReplayBuffer, SegmentedReplay
+
     r = filled(3)
-    with pytest.warns(DeprecationWarning, match="SegmentedReplay"):
-        assert r.segmentation_due is False
-    snap = snapshot(r)
-    with pytest.warns(DeprecationWarning, match="SegmentedReplay"):
-        assert r.segment(lambda *a: None) is None
-    assert_same(snap, snapshot(r))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the protocol check reads no deprecated stub
+        assert isinstance(r, ReplayBuffer) and not isinstance(r, SegmentedReplay)
+    assert not hasattr(r, "segmentation_due") and not hasattr(r, "segment")
+    cla = ClassifiedReplay(8, 3, 2)
+    assert isinstance(cla, SegmentedReplay)
 
 
 # --------------------------------------------------------------------------- validation

@@ -75,7 +75,6 @@ The kernels are in ``refcla.replay.per_kernels``; this module validates at the e
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -123,16 +122,6 @@ _DEFAULTS = ReplayConfig()
 
 #: Replacement policies: circular FIFO, or overwrite the smallest p**α once full.
 REPLACEMENTS = ("fifo", "smallest")
-
-
-def _no_segmentation(name: str) -> None:
-    warnings.warn(
-        f"PrioritizedReplay.{name} is deprecated: plain PER has no segmentation; test "
-        "isinstance(buffer, refcla.replay.SegmentedReplay) instead (removed in the next "
-        "release)",
-        DeprecationWarning,
-        stacklevel=3,
-    )
 
 
 @dataclass(slots=True)
@@ -319,20 +308,6 @@ class PrioritizedReplay(PerCheckpoint):
         """Bytes allocated by the storage arrays, the priorities and the two trees."""
         arrays = (self._obs, self._act, self._rew, self._next_obs, self._done, self._p)
         return int(sum(a.nbytes for a in arrays) + self.tree.nbytes)
-
-    @property
-    def segmentation_due(self) -> bool:
-        """Always False: plain PER has no segmentation (deprecated, goes in the next release).
-
-        Test ``isinstance(buffer, SegmentedReplay)`` (``refcla.replay.protocols``) once,
-        as the training loop does; ``ClassifiedReplay`` defines the real one.
-        """
-        _no_segmentation("segmentation_due")
-        return False
-
-    def segment(self, td_fn: object) -> None:
-        """No-op for plain PER (deprecated with ``segmentation_due``)."""
-        _no_segmentation("segment")
 
     # ------------------------------------------------------------------ writing
     def _check_add(
