@@ -5,4 +5,4 @@ verify`` checks the shipped manifest against it, so that editing the case files
 together with their manifest is caught (docs/decisions.md#GK4).
 """
 
-SHIPPED_MANIFEST_SHA256 = "7b9b19156aa2ae998cc95dff765948a70208539a85a239fa709feb8c158a06ea"
+SHIPPED_MANIFEST_SHA256 = "5d83229dbd98616b05513f7e75de266c654c13ede7cfc3fd617bbc12cc277fee"
