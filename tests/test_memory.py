@@ -168,6 +168,11 @@ def test_computed_bytes_follow_the_buffers_refcla_builds(scheme, N, dtype):
             r = memory.memory_report(task, scheme, N, n_segments=S, phi=phi, dtype=dtype)
             assert r["allocated"]["nbytes"] == buf.nbytes, (task, S, phi)
             assert r["allocated"]["lifetime_nbytes"] == buf.lifetime.nbytes
+    # Global IS normalisation keeps a min tree too (the run's memory check counts it).
+    obs_dim, act_dim = memory.TASK_SHAPES["inverted_double_pendulum"]
+    buf = make_replay(scheme, N, obs_dim, act_dim, dtype=dtype, weight_norm="global")
+    got = memory.allocated_bytes(scheme, N, obs_dim, act_dim, dtype=dtype, weight_norm="global")
+    assert got["nbytes"] == buf.nbytes
 
 
 def test_dtype_spellings_and_bad_dtypes():

@@ -41,7 +41,7 @@ import math
 
 from refcla.checks import check_choice, check_dtype, check_int
 from refcla.envs.tasks import TASKS
-from refcla.replay.config import ReplayConfig, n_fresh
+from refcla.replay.config import WEIGHT_NORMS, ReplayConfig, n_fresh
 
 __all__ = [
     "SCHEME_NAMES",
@@ -128,14 +128,15 @@ def allocated_bytes(
     n_segments: int = _DEFAULTS.n_segments,
     phi: float = _DEFAULTS.phi,
     dtype: object = "float64",
+    weight_norm: str = _DEFAULTS.weight_norm,
 ) -> dict[str, int]:
     """Bytes of the buffer ``make_replay`` builds, computed from its array shapes.
 
     Returns ``nbytes`` (the buffer's ``nbytes``: for PER the storage arrays in ``dtype``,
-    the done flags, the float64 priorities, the sum tree and, for ``per+smallest``, the
-    min tree, each of ``2 T`` float64 nodes with ``T`` the smallest power of two
-    ``>= N``; for ``per+cla`` also the S-long LB, lengths, starts and pointers, the
-    N-long lists, segment map and occupant scratch, the n-long rank table with
+    the done flags, the float64 priorities, the sum tree and, for ``per+smallest`` or
+    ``weight_norm="global"``, the min tree, each of ``2 T`` float64 nodes with ``T`` the
+    smallest power of two ``>= N``; for ``per+cla`` also the S-long LB, lengths, starts
+    and pointers, the N-long lists, segment map and occupant scratch, the n-long rank table with
     ``n = max(1, floor(phi N + 0.5))``, the 8 x 64 result block and the 4 tallies, all
     8-byte) and ``lifetime_nbytes`` (the ``LifetimeTracker``: two int64 per slot and the
     4 x 64 record table, plus its 8-byte counter). Nothing is allocated.
@@ -147,7 +148,9 @@ def allocated_bytes(
     S = check_int(n_segments, "n_segments", 1)
     d = _ITEMSIZE[check_dtype(dtype)]
     T = _tree_leaves(N)
-    trees = 2 if scheme == "per+smallest" else 1  # the min tree only for "smallest"
+    check_choice(weight_norm, "weight_norm", WEIGHT_NORMS)
+    # The min tree: for "smallest" replacement and for global IS normalisation.
+    trees = 2 if scheme == "per+smallest" or weight_norm == "global" else 1
     nbytes = N * (2 * obs + act + 1) * d + N + 8 * N + trees * 16 * T
     if scheme == "per+cla":
         n = n_fresh(N, phi)

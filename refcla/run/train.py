@@ -119,6 +119,7 @@ def replay_bytes(config: TrainConfig) -> int:
         n_segments=r.n_segments,
         phi=r.phi,
         dtype=config.dtype,
+        weight_norm=r.weight_norm,
     )
     return sizes["nbytes"] + sizes["lifetime_nbytes"]
 
