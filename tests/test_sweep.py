@@ -547,3 +547,20 @@ def test_run_ids_keep_their_hashes_across_moves():
     assert sweep.run_id(config) == "ip-per-N100-phi1-s0-35957487"
     old = sweep.resolve_spec(_spec(run="refcla.run.sweep:synthetic_run"))
     assert old["run"] == SYNTHETIC
+
+
+def test_the_console_script_finds_a_run_function_beside_the_specs(tmp_path):
+    """``refcla sweep --run validation.synthetic_run:synthetic_run`` from the repository
+    root, as validation/README.md shows it (a console script has no cwd on sys.path)."""
+    import shutil
+    import subprocess
+
+    exe = shutil.which("refcla")
+    if exe is None:
+        pytest.skip("the refcla console script is not installed")
+    spec = ROOT / "validation" / "sweeps" / "smoke.toml"
+    out = tmp_path / "smoke"
+    run = [exe, "sweep", str(spec), "--out", str(out), "--run", SYNTHETIC, "--no-progress"]
+    done = subprocess.run(run, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert (out / "summary.csv").is_file()

@@ -68,10 +68,10 @@ def main(argv: list[str] | None = None) -> int:
     td_abs[fresh] = seen[-1]
     seg = np.asarray(rep.segment_of_address)
     lb = np.asarray(rep.lower_bounds)
-    lengths = np.asarray(rep.segment_lengths)
-    ptr = np.asarray(rep.segment_pointers)
+    lengths = np.asarray(rep.lengths)
+    ptr = np.asarray(rep.s_ptr)
     lists = rep.lists()
-    eq9 = np.asarray(cla.segment_sizes(n, S, rep.C))
+    eq9 = np.asarray(cla.segment_sizes(n, S, rep.tanh_c))
     frozen = np.zeros(N, dtype=bool)
     frozen[rep.frozen_addresses()] = True
 
@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     h1, l1 = bx.get_legend_handles_labels()
     h2, l2 = b2.get_legend_handles_labels()
     bx.legend(h1 + h2, l1 + l2, loc="upper left")
-    bx.set_title(f"(b) list sizes and lower boundaries, S = {S}, C = {rep.C:g}")
+    bx.set_title(f"(b) list sizes and lower boundaries, S = {S}, C = {rep.tanh_c:g}")
 
     cx.scatter(np.arange(N), seg, c=colors[seg], s=7, marker="s", lw=0)
     fa = rep.frozen_addresses()

@@ -167,9 +167,18 @@ def _train_run(config: dict, out: Path) -> dict:
 
 
 def _resolve_run(run: str | Callable) -> Callable:
+    """The run function of a ``"module:function"`` string, found as ``python -m`` would.
+
+    The current directory is searched too (appended to ``sys.path`` when ``refcla sweep``
+    runs as a console script, whose path lacks it), so that a function beside the specs, such as
+    ``validation.synthetic_run:synthetic_run`` from the repository root, resolves in the
+    parent and, through the inherited path, in every spawned worker (decision RN8).
+    """
     if callable(run):
         return run
     module, _, name = run.partition(":")
+    if "" not in sys.path and os.getcwd() not in sys.path:
+        sys.path.append(os.getcwd())
     return getattr(importlib.import_module(module), name)
 
 
