@@ -1,23 +1,13 @@
-"""Run golden cases through an adapter, compare, and report per unit.
+"""Run golden cases through an adapter and report per case, output and unit.
 
-Comparison rule (the tolerance policy of ``docs/cross-check.md``)
-----------------------------------------------------------------
-Every key of a case's ``expected`` must be in the adapter's outputs (extra keys are
-ignored). Values are compared recursively:
-
-* integers, booleans, strings, ``null``: exactly (an integer array's elements too);
-* floats: ``|actual - expected| <= atol + rtol * |expected|`` with the case's ``atol``
-  and ``rtol``; with both 0 the comparison is exact. ``inf`` must match ``inf`` of the
-  same sign and ``nan`` matches only ``nan``;
-* arrays: the shape first, then the elements in C order;
-* lists and objects: the length, then each item (objects in sorted key order).
-
-The first differing value is reported with its path (``steps[1].swaps[0,1]``).
+:func:`load_cases` reads and checks the case files, :func:`run_cases` sends each case to
+a client (a Python adapter or an ``--exec`` driver) and compares the answer with
+:func:`refcla.golden.compare.compare_outputs`, whose rules the module docstring of
+``refcla.golden.compare`` states.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -27,6 +17,17 @@ from typing import Any
 import numpy as np
 
 from refcla.golden.adapter import AdapterError, Client, DriverStopped, Skip
+from refcla.golden.compare import (
+    MASS_ALIASES,
+    MASS_RTOL,
+    OUTPUT_STATUSES,
+    Mismatch,
+    OutputVerdict,
+    causal_rank,
+    compare,
+    compare_outputs,
+    output_rank,
+)
 from refcla.golden.format import GoldenFormatError, check_file, data_dir, decode, read_json
 
 __all__ = [
@@ -60,51 +61,6 @@ class Case:
     rtol: float
     refcla_only: bool = False
     slow: bool = False
-
-
-@dataclass(frozen=True)
-class Mismatch:
-    """The first value where an output differs from the expectation."""
-
-    path: str
-    expected: Any
-    actual: Any
-    atol: float
-    rtol: float
-    reason: str = ""
-
-    def describe(self) -> str:
-        """One line: where, what was expected, what came, and the tolerance."""
-        tol = (
-            "exact"
-            if self.atol == 0 and self.rtol == 0
-            else f"atol={self.atol:g} rtol={self.rtol:g}"
-        )
-        text = f"{self.path}: expected {_show(self.expected)}, got {_show(self.actual)} ({tol})"
-        return text + (f"; {self.reason}" if self.reason else "")
-
-
-def _show(x: Any) -> str:
-    if isinstance(x, float | np.floating):
-        x = float(x)
-        return f"{x!r} [{x.hex()}]" if math.isfinite(x) else repr(x)
-    if isinstance(x, np.ndarray):
-        return np.array2string(x, threshold=8, precision=17)
-    text = repr(x)
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
-#: Verdicts of one output of one case.
-OUTPUT_STATUSES = ("pass", "fail", "n/a")
-
-
-@dataclass
-class OutputVerdict:
-    """One output of one case: ``pass``, ``fail`` (with its first difference) or ``n/a``."""
-
-    status: str
-    detail: str = ""
-    mismatch: Mismatch | None = None
 
 
 @dataclass
@@ -202,7 +158,7 @@ class Report:
                         row["why"] = v.detail
             for row in outs.values():
                 row["status"] = "FAIL" if row["fail"] else ("pass" if row["pass"] else "n/a")
-            table[unit] = dict(sorted(outs.items(), key=lambda kv: _output_rank(kv[0])))
+            table[unit] = dict(sorted(outs.items(), key=lambda kv: output_rank(kv[0])))
         return table
 
     def format_table(self, verbose: bool = False) -> str:
@@ -369,346 +325,6 @@ def _decode(value: Any, path: Path, where: str) -> Any:
         raise GoldenFormatError(f"{path.name}: {where}: {exc}") from None
 
 
-# --------------------------------------------------------------------------- comparison
-
-
-def _index_path(shape: tuple[int, ...], flat: int) -> str:
-    if not shape:
-        return ""
-    return "[" + ",".join(str(int(i)) for i in np.unravel_index(flat, shape)) + "]"
-
-
-def _float_close(e: float, a: float, atol: float, rtol: float) -> bool:
-    if math.isnan(e) or math.isnan(a):
-        return math.isnan(e) and math.isnan(a)
-    if math.isinf(e) or math.isinf(a):
-        return e == a
-    if atol == 0 and rtol == 0:
-        return e == a
-    return abs(a - e) <= atol + rtol * abs(e)
-
-
-def compare(
-    expected: Any, actual: Any, atol: float, rtol: float, path: str = ""
-) -> Mismatch | None:
-    """Return the first :class:`Mismatch` between ``expected`` and ``actual`` (or None)."""
-    here = path or "$"
-    if isinstance(expected, dict):
-        if not isinstance(actual, dict):
-            return Mismatch(here, "an object", type(actual).__name__, atol, rtol, "not an object")
-        for key in sorted(expected, key=_key_rank):
-            sub = f"{path}.{key}" if path else key
-            if key not in actual:
-                return Mismatch(
-                    sub, _summary(expected[key]), "<missing>", atol, rtol, "missing output"
-                )
-            m = compare(expected[key], actual[key], atol, rtol, sub)
-            if m is not None:
-                return m
-        return None
-    if isinstance(expected, list):
-        if isinstance(actual, np.ndarray):
-            actual = actual.tolist()
-        if not isinstance(actual, list | tuple):
-            return Mismatch(
-                here, f"a list of {len(expected)}", _show(actual), atol, rtol, "not a list"
-            )
-        if len(actual) != len(expected):
-            return Mismatch(here, f"length {len(expected)}", f"length {len(actual)}", atol, rtol)
-        for n, (e, a) in enumerate(zip(expected, actual, strict=True)):
-            m = compare(e, a, atol, rtol, f"{here}[{n}]")
-            if m is not None:
-                return m
-        return None
-    if isinstance(expected, np.ndarray):
-        try:
-            arr = np.asarray(actual)
-        except Exception as exc:  # noqa: BLE001 - report whatever the adapter sent
-            return Mismatch(here, "an array", type(actual).__name__, atol, rtol, str(exc))
-        if arr.shape != expected.shape:
-            if arr.size == 0 and expected.size == 0:
-                return None
-            return Mismatch(
-                here,
-                f"shape {list(expected.shape)}",
-                f"shape {list(arr.shape)}",
-                atol,
-                rtol,
-                "shape differs",
-            )
-        if expected.size == 0:
-            return None  # an empty list decodes as float64; nothing to compare
-        if expected.dtype.kind in "iub":
-            if expected.dtype.kind == "b" and arr.dtype.kind != "b":
-                return Mismatch(
-                    here, "bool values", f"{arr.dtype} values", 0.0, 0.0, "not booleans"
-                )
-            if expected.dtype.kind in "iu" and arr.dtype.kind not in "iu":
-                return Mismatch(
-                    here,
-                    f"{expected.dtype} values",
-                    f"{arr.dtype} values",
-                    0.0,
-                    0.0,
-                    _NOT_INTEGER if arr.dtype.kind == "f" else "not integers",
-                )
-            e_flat = expected.reshape(-1)
-            a_flat = arr.reshape(-1)
-            bad = np.nonzero(e_flat != a_flat)[0]
-            if bad.size:
-                k = int(bad[0])
-                return Mismatch(
-                    here + _index_path(expected.shape, k),
-                    _scalar(e_flat[k]),
-                    _scalar(a_flat[k]),
-                    0.0,
-                    0.0,
-                    f"{bad.size} of {e_flat.size} differ",
-                )
-            return None
-        try:
-            a_flat = arr.astype(np.float64).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            return Mismatch(here, "float64 values", str(arr.dtype), atol, rtol, str(exc))
-        e_flat = expected.reshape(-1)
-        ok = np.array(
-            [
-                _float_close(float(e), float(a), atol, rtol)
-                for e, a in zip(e_flat, a_flat, strict=True)
-            ],
-            dtype=bool,
-        )
-        if not ok.all():
-            bad = np.nonzero(~ok)[0]
-            k = int(bad[0])
-            return Mismatch(
-                here + _index_path(expected.shape, k),
-                float(e_flat[k]),
-                float(a_flat[k]),
-                atol,
-                rtol,
-                f"{bad.size} of {e_flat.size} differ",
-            )
-        return None
-    if isinstance(expected, float):
-        a = _as_float(actual)
-        if a is None:
-            return Mismatch(here, expected, actual, atol, rtol, "not a number")
-        if not _float_close(expected, a, atol, rtol):
-            return Mismatch(here, expected, a, atol, rtol)
-        return None
-    if isinstance(expected, bool):
-        if not isinstance(actual, bool | np.bool_) or bool(actual) != expected:
-            return Mismatch(here, expected, actual, 0.0, 0.0)
-        return None
-    if isinstance(expected, int):
-        a = _as_int(actual)
-        if a is None:
-            reason = _NOT_INTEGER if _as_float(actual) is not None else "not an integer"
-            return Mismatch(here, expected, actual, 0.0, 0.0, reason)
-        if a != expected:
-            return Mismatch(here, expected, actual, 0.0, 0.0)
-        return None
-    if expected != actual:
-        return Mismatch(here, expected, actual, 0.0, 0.0)
-    return None
-
-
-#: Why a float is refused where an integer is expected.
-_NOT_INTEGER = (
-    "a float where an integer is expected: integer outputs must be sent as integers "
-    "(JSON 2, not 2.0; an int64 array, not float64)"
-)
-
-#: Outputs compared first, so that the first reported difference is the earliest cause
-#: (a wrong class before the wrong swap it causes, a wrong swap before wrong contents).
-_KEY_ORDER = (
-    "frozen_length",
-    "n_fresh",
-    "total",
-    "leaves",
-    "priorities",
-    "indices",
-    "F",
-    "rank_segment",
-    "sizes",
-    "lower_bounds",
-    "lengths",
-    "segment_of",
-    "lists",
-    "contents_before",
-    "classes",
-    "skips",
-    "acted_at",
-    "outcomes",
-    "swaps",
-    "s_ptr",
-    "contents_after",
-    "steps",
-)
-
-
-def _key_rank(key: str) -> tuple[int, str]:
-    return (_KEY_ORDER.index(key) if key in _KEY_ORDER else len(_KEY_ORDER), key)
-
-
-def _summary(x: Any) -> str:
-    if isinstance(x, np.ndarray):
-        return f"array {list(x.shape)} {x.dtype}"
-    return _show(x)
-
-
-def _scalar(x: Any) -> Any:
-    return x.item() if isinstance(x, np.generic) else x
-
-
-def _as_float(x: Any) -> float | None:
-    if isinstance(x, np.ndarray) and x.size == 1:
-        x = x.reshape(-1)[0]
-    if isinstance(x, bool | np.bool_):
-        return None
-    if isinstance(x, int | float | np.integer | np.floating):
-        return float(x)
-    if isinstance(x, str) and x in ("inf", "-inf", "nan"):
-        return float(x)
-    return None
-
-
-def _as_int(x: Any) -> int | None:
-    if isinstance(x, np.ndarray) and x.size == 1:
-        x = x.reshape(-1)[0]
-    if isinstance(x, bool | np.bool_):
-        return None
-    if isinstance(x, int | np.integer):
-        return int(x)
-    return None  # a float, even 2.0, is not an integer output (decision X5)
-
-
-# --------------------------------------------------------------------------- per output
-
-#: Outputs that an adapter may give as leaf masses ``m = p^α`` instead: the kit then
-#: compares the masses with the expected ``p`` raised to the case's ``alpha``.
-MASS_ALIASES = {"priorities": "leaf_masses", "max_priority": "max_leaf_mass"}
-
-#: The smallest rtol a leaf-mass comparison uses: 4 ulp of 1, for ``pow`` in two math
-#: libraries (each within an ulp or two) applied to the same exact ``p``.
-MASS_RTOL = 4 * 2.0**-52
-
-
-def _is_steps(value: Any) -> bool:
-    return isinstance(value, list) and bool(value) and all(isinstance(v, dict) for v in value)
-
-
-def compare_outputs(
-    expected: dict,
-    actual: Any,
-    atol: float,
-    rtol: float,
-    absent: dict[str, str] | None = None,
-    alpha: float | None = None,
-) -> dict[str, OutputVerdict]:
-    """Compare every output on its own: ``{name: OutputVerdict}`` in causal order.
-
-    ``absent`` maps outputs that do not apply to the reason (declared absent or implied
-    by a capability); they are ``n/a``. An output that is a list of step objects is
-    split into one output per key (``steps.swaps``: that key in every step; ``steps``
-    in ``absent`` covers them all). Where ``priorities`` or ``max_priority`` is missing
-    but ``leaf_masses`` or ``max_leaf_mass`` is given and the case has ``alpha``, the
-    masses are compared with ``p ** alpha`` of the expected values, with rtol at least
-    :data:`MASS_RTOL`.
-    """
-    absent = absent or {}
-    verdicts: dict[str, OutputVerdict] = {}
-    if not isinstance(actual, dict):
-        m = Mismatch("$", "an object", type(actual).__name__, atol, rtol, "not an object")
-        return {k: OutputVerdict("fail", m.describe(), m) for k in expected}
-    for key in sorted(expected, key=_key_rank):
-        value = expected[key]
-        if _is_steps(value):
-            subs = sorted({k for step in value for k in step}, key=_key_rank)
-            for sub in subs:
-                name = f"{key}.{sub}"
-                why = absent.get(name) or absent.get(key)
-                if why:
-                    verdicts[name] = OutputVerdict("n/a", why)
-                    continue
-                verdicts[name] = _verdict(_compare_steps(key, sub, value, actual, atol, rtol))
-            continue
-        if key in absent:
-            verdicts[key] = OutputVerdict("n/a", absent[key])
-            continue
-        alias = MASS_ALIASES.get(key)
-        if key not in actual and alias in actual and alpha is not None:
-            masses = _masses(value, alpha)
-            m = compare(masses, actual[alias], atol, max(rtol, MASS_RTOL), alias)
-            if m is not None:
-                m = Mismatch(
-                    m.path,
-                    m.expected,
-                    m.actual,
-                    m.atol,
-                    m.rtol,
-                    (m.reason + "; " if m.reason else "") + f"p^alpha, alpha={alpha!r}",
-                )
-            verdicts[key] = _verdict(m, f"as {alias} = p^alpha")
-            continue
-        sub_actual = {key: actual[key]} if key in actual else {}
-        verdicts[key] = _verdict(compare({key: value}, sub_actual, atol, rtol))
-    return verdicts
-
-
-def _masses(p: Any, alpha: float) -> Any:
-    if isinstance(p, np.ndarray):
-        return np.power(p.astype(np.float64), float(alpha))
-    return float(p) ** float(alpha)
-
-
-def _compare_steps(
-    key: str, sub: str, expected: list, actual: dict, atol: float, rtol: float
-) -> Mismatch | None:
-    got = actual.get(key)
-    if got is None:
-        return Mismatch(key, f"{len(expected)} steps", "<missing>", atol, rtol, "missing output")
-    if not isinstance(got, list | tuple):
-        return Mismatch(key, f"a list of {len(expected)}", _show(got), atol, rtol, "not a list")
-    if len(got) != len(expected):
-        return Mismatch(key, f"length {len(expected)}", f"length {len(got)}", atol, rtol)
-    for n, (e, a) in enumerate(zip(expected, got, strict=True)):
-        if sub not in e:
-            continue
-        path = f"{key}[{n}].{sub}"
-        if not isinstance(a, dict):
-            return Mismatch(f"{key}[{n}]", "an object", type(a).__name__, atol, rtol)
-        if sub not in a:
-            return Mismatch(path, _summary(e[sub]), "<missing>", atol, rtol, "missing output")
-        m = compare(e[sub], a[sub], atol, rtol, path)
-        if m is not None:
-            return m
-    return None
-
-
-def _causal_rank(v: OutputVerdict) -> tuple[int, int]:
-    """Earliest step first, then the output order: the case's first difference."""
-    path = v.mismatch.path if v.mismatch else ""
-    step = 0
-    if "[" in path and path.split("[", 1)[0].isidentifier() and "]." in path:
-        head = path.split("[", 1)[1].split("]", 1)[0]
-        step = int(head) if head.isdigit() else 0
-    return (step, 0)
-
-
-def _output_rank(name: str) -> tuple[tuple[int, str], tuple[int, str]]:
-    """Causal order of output names, ``steps.swaps`` by its key within a step."""
-    top, _, sub = name.partition(".")
-    return (_key_rank(top), _key_rank(sub) if sub else (-1, ""))
-
-
-def _verdict(m: Mismatch | None, note: str = "") -> OutputVerdict:
-    if m is None:
-        return OutputVerdict("pass", note)
-    return OutputVerdict("fail", m.describe(), m)
-
-
 # --------------------------------------------------------------------------- running
 
 
@@ -782,7 +398,7 @@ def run_cases(
         )
         failed = [v for v in verdicts.values() if v.status == "fail"]
         if failed:
-            first = min(failed, key=_causal_rank)
+            first = min(failed, key=causal_rank)
             report.results.append(Result(case, "fail", first.detail, first.mismatch, verdicts))
         elif any(v.status == "pass" for v in verdicts.values()):
             report.results.append(Result(case, "pass", outputs=verdicts))
