@@ -29,7 +29,6 @@ _PENDULUM_TASKS = {
     "inverted_pendulum": InvertedPendulum,
     "inverted_double_pendulum": InvertedDoublePendulum,
 }
-_PENDULUM_OPTIONS = ("terminal_reward", "observation", "flat_observation", "max_steps")
 # Suite constructor per name; dm_control.suite is imported only when one is loaded
 # (importing it loads every suite domain, about 0.4 s).
 _SUITE_TASKS = {
@@ -37,7 +36,6 @@ _SUITE_TASKS = {
     "cartpole:balance_sparse": "balance_sparse",
     "cartpole:two_poles": "two_poles",
 }
-_SUITE_OPTIONS = ("flat_observation", "max_steps")
 
 
 def _check_seed(seed: Any) -> None:
@@ -94,7 +92,7 @@ def load(name: str, seed: int | np.random.Generator | None = None, **options: An
     _check_seed(seed)
     info = TASKS[name]
     if name in _PENDULUM_TASKS:
-        _check_options(name, options, _PENDULUM_OPTIONS)
+        _check_options(name, options, TASKS[name].options)
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         task = _PENDULUM_TASKS[name](
             rng,
@@ -110,7 +108,7 @@ def load(name: str, seed: int | np.random.Generator | None = None, **options: An
             max_steps=max_steps,
             flat_observation=options.get("flat_observation", False),
         )
-    _check_options(name, options, _SUITE_OPTIONS)
+    _check_options(name, options, TASKS[name].options)
     max_steps = _check_int(options.get("max_steps", info.max_steps), "max_steps", 1)
     if isinstance(seed, np.random.Generator):
         random = int(seed.integers(2**32))

@@ -62,6 +62,8 @@ class TaskInfo:
     """Short name in run folder names (``ip``, ``idp``); empty: the full name."""
     title: str = ""
     """Title on plots."""
+    options: tuple[str, ...] = ("flat_observation", "max_steps")
+    """The keyword options :func:`refcla.envs.load` accepts for this task."""
 
     @property
     def control_timestep(self) -> float:
@@ -70,6 +72,9 @@ class TaskInfo:
 
 
 _GYM = "Gym/Gymnasium MuJoCo {} (v2-v5), rewritten for dm_control"
+#: Options of the rewritten Gym pendulums (``terminal_reward``: Gym v2–v4 pay the alive
+#: bonus on the terminating step; ``observation``: the observation layout).
+_GYM_OPTIONS = ("terminal_reward", "observation", "flat_observation", "max_steps")
 _SUITE = "dm_control suite cartpole.{} (unchanged)"
 
 
@@ -104,6 +109,7 @@ TASKS: types.MappingProxyType[str, TaskInfo] = types.MappingProxyType(
             eval_target=1000.0,
             short="ip",
             title="Inverted Pendulum",
+            options=_GYM_OPTIONS,
         ),
         "inverted_double_pendulum": TaskInfo(
             name="inverted_double_pendulum",
@@ -119,6 +125,7 @@ TASKS: types.MappingProxyType[str, TaskInfo] = types.MappingProxyType(
             eval_target=9100.0,
             short="idp",
             title="Inverted Double Pendulum",
+            options=_GYM_OPTIONS,
         ),
         "cartpole:balance": _suite("balance", 5),
         "cartpole:balance_sparse": _suite("balance_sparse", 5),

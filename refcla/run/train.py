@@ -81,9 +81,6 @@ __all__ = [
     "train",
 ]
 
-#: Tasks whose environments take ``terminal_reward`` (the Gym pendulums).
-_PENDULUM_TASKS = ("inverted_pendulum", "inverted_double_pendulum")
-
 #: File name of a run folder's checkpoint (the sweep runner resumes from it too).
 CHECKPOINT_NAME = "checkpoint.npz"
 
@@ -175,7 +172,7 @@ class Trainer:
         seeds = np.random.SeedSequence(c.seed).spawn(6)
         env_seed, eval_seed, init_ss, noise_ss, sample_ss, warm_ss = seeds
         env_options = {"flat_observation": True}
-        if c.task in _PENDULUM_TASKS:
+        if "terminal_reward" in envs.TASKS[c.task].options:
             env_options["terminal_reward"] = c.terminal_reward
         self.env = envs.load(c.task, seed=_int_seed(env_seed), **env_options)
         self.eval_env = envs.load(c.task, seed=_int_seed(eval_seed), **env_options)
