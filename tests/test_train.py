@@ -184,6 +184,69 @@ def test_explore_until_stops_swaps(tmp_path):
     np.testing.assert_array_equal(life["lifetime"][born_late], 200)
 
 
+def _reach_target_at_second_evaluation(monkeypatch) -> None:
+    """Make ``Trainer.evaluate`` report the task's target from its second call on."""
+    calls = {"n": 0}
+    real = Trainer.evaluate
+
+    def evaluate(self):
+        calls["n"] += 1
+        returns = real(self)
+        if calls["n"] >= 2:
+            return [self.spec.eval_target] * len(returns)
+        return returns
+
+    monkeypatch.setattr(Trainer, "evaluate", evaluate)
+
+
+def test_stop_at_target_stops_noise_and_swaps_from_the_first_hit(tmp_path, monkeypatch):
+    _reach_target_at_second_evaluation(monkeypatch)
+    trainer = Trainer(small_config(steps=1500, eval_every=350, stop_at_target=True))
+    summary = trainer.run(tmp_path)
+    hit = trainer.log.evals[1][0]  # the step of the second evaluation
+    assert summary["target_stop_step"] == hit
+    life = np.load(tmp_path / "lifetimes.npz")
+    born_late = life["birth"] >= hit + 200
+    assert born_late.any()  # written after the stop: no swap lengthens them
+    np.testing.assert_array_equal(life["lifetime"][born_late], 200)
+    # No exploration noise is drawn after the stop.
+    state = trainer.noise_rng.bit_generator.state
+    trainer._run_episode(trainer.t + 50)
+    assert trainer.noise_rng.bit_generator.state == state
+
+
+def test_stop_at_target_off_keeps_exploring(tmp_path, monkeypatch):
+    _reach_target_at_second_evaluation(monkeypatch)
+    trainer = Trainer(small_config(steps=1200, eval_every=350))
+    assert trainer.run(tmp_path)["target_stop_step"] is None
+    state = trainer.noise_rng.bit_generator.state
+    trainer._run_episode(trainer.t + 50)
+    assert trainer.noise_rng.bit_generator.state != state
+
+
+def test_stop_at_target_survives_a_resume(tmp_path, monkeypatch):
+    _reach_target_at_second_evaluation(monkeypatch)
+    config = small_config(steps=1400, eval_every=350, checkpoint_every=1000, stop_at_target=True)
+    whole = Trainer(config)
+    whole.run(tmp_path / "whole")
+    monkeypatch.undo()  # a fresh call count for the second run
+    _reach_target_at_second_evaluation(monkeypatch)
+    first = Trainer(config)
+    first.run(tmp_path / "part")
+    resumed = Trainer.resume(tmp_path / "part" / "checkpoint.npz", steps=2000)
+    assert resumed._stop_step == whole._stop_step is not None
+    state = resumed.noise_rng.bit_generator.state
+    resumed._run_episode(resumed.t + 50)
+    assert resumed.noise_rng.bit_generator.state == state
+
+
+def test_stop_at_target_needs_a_task_with_a_target():
+    with pytest.raises(ValueError, match="stop_at_target"):
+        small_config(task="cartpole:balance", stop_at_target=True)
+    with pytest.raises(TypeError, match="stop_at_target"):
+        small_config(stop_at_target=1)
+
+
 @pytest.mark.parametrize(
     "field, value, exc",
     [

@@ -67,6 +67,9 @@ class TrainConfig:
     """Mini-batch size K."""
     explore_until: int | None = None
     """Stop exploration noise and CLA swaps from this step on (paper Fig. 5); ``None``: never."""
+    stop_at_target: bool = False
+    """Stop exploration noise and CLA swaps at the first evaluation whose mean return reaches
+    the task's ``eval_target`` (paper Fig. 5; protocol v1, decision V24)."""
     eval_every: int = 2_500
     """Run deterministic evaluation episodes every this many steps (at episode ends)."""
     eval_episodes: int = 3
@@ -112,6 +115,11 @@ class TrainConfig:
         check_dtype(self.dtype)
         check_threads(self.threads)
         check_bool(self.terminal_reward, "terminal_reward")
+        check_bool(self.stop_at_target, "stop_at_target")
+        if self.stop_at_target and TASKS[self.task].eval_target is None:
+            raise ValueError(
+                f"stop_at_target needs a task with an evaluation target; {self.task!r} has none"
+            )
         for name, kind in LAYERS.items():
             value = getattr(self, name)
             if not isinstance(value, kind):

@@ -202,6 +202,7 @@ class Trainer:
         self.next_checkpoint = c.checkpoint_every
         self.n_updates = 0
         self.wall = 0.0
+        self._stop_step: int | None = None  # stop_at_target: the step the target was met
         self._bound = float(self.spec.action_bound)
         self._limit = float(np.finfo(dtype).max)  # largest value the buffer stores
 
@@ -220,7 +221,9 @@ class Trainer:
             )
         ret, length = 0.0, 0
         while True:
-            exploring = c.explore_until is None or self.t < c.explore_until
+            exploring = (c.explore_until is None or self.t < c.explore_until) and (
+                self._stop_step is None
+            )
             # Alg. 1 l. 9: a_t = μ(s_t) + N_t (uniform random while warming up).
             if self.t < c.warmup:
                 act = self.warmup_rng.uniform(-bound, bound, size=self.spec.act_dim)
@@ -345,6 +348,8 @@ class Trainer:
                 if self.t >= self.next_eval or self.t >= c.steps:
                     r = self.evaluate()
                     self.log.evals.append((self.t, float(np.mean(r)), min(r), max(r)))
+                    if c.stop_at_target and self._stop_step is None:
+                        self._stop_step = self._first_target_step()
                     if logs is not None:
                         logs.evaluation(self.log.evals[-1])
                     while self.next_eval <= self.t:
@@ -387,9 +392,7 @@ class Trainer:
                 hit = np.nonzero(window >= self.spec.solved_threshold)[0]
                 solved = int(steps[hit[0] + 99]) if len(hit) else None
         target = self.spec.eval_target
-        first_hit = None
-        if target is not None:
-            first_hit = next((e[0] for e in self.log.evals if e[1] >= target), None)
+        first_hit = self._first_target_step()
         return {
             "task": self.config.task,
             "scheme": self.config.scheme,
@@ -402,12 +405,20 @@ class Trainer:
             "solved_step": solved,
             "eval_target": target,
             "first_eval_target_step": first_hit,
+            "target_stop_step": self._stop_step,
             "final_eval_return": self.log.evals[-1][1] if self.log.evals else None,
             "best_eval_return": max((e[1] for e in self.log.evals), default=None),
             "wall_time_s": self.wall,
             "steps_per_s": self.t / self.wall if self.wall > 0 else None,
             "refcla_version": __version__,
         }
+
+    def _first_target_step(self) -> int | None:
+        """Step of the first evaluation whose mean return reached the task's target."""
+        target = self.spec.eval_target
+        if target is None:
+            return None
+        return next((e[0] for e in self.log.evals if e[1] >= target), None)
 
     def write_results(self, out_dir: Path, summary: dict) -> None:
         """Write lifetimes.npz and summary.json (the CSV logs are written as the run goes)."""
@@ -509,6 +520,8 @@ class Trainer:
             setattr(trainer, name, value)
         trainer.wall = st.wall
         trainer.log = Log(st.episodes, st.evals)
+        if st.config.stop_at_target:  # derived from the evaluations, not stored
+            trainer._stop_step = trainer._first_target_step()
         return trainer
 
 
