@@ -18,7 +18,6 @@ run, with a 95% bootstrap interval resampling each arm's seeds).
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 import numpy as np
@@ -62,13 +61,19 @@ def load(folder: Path) -> tuple[list[str], dict, dict, dict]:
 
 
 def eval_matrix(curves: dict, every: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """Evaluation returns on the nominal grid k * every (the last at ``steps``)."""
+    """Evaluation returns on the nominal grid k * every (the last at ``steps``).
+
+    An evaluation runs at the first episode end at or after ``k * every`` (decision T7),
+    so it is drawn at ``k * every``: the largest multiple of ``every`` not after it. A grid
+    point that an episode longer than ``every`` stepped over stays empty (NaN); the final
+    evaluation, at the end of the run, is drawn at ``steps``.
+    """
     grid: set[int] = set()
     rows = []
     for pts in curves.values():
         d = {}
         for s, v in pts:
-            d[min(steps, int(math.ceil(s / every)) * every)] = v
+            d[steps if s >= steps else int(s // every) * every] = v  # the final one: steps
         rows.append(d)
         grid |= set(d)
     xs = np.array(sorted(grid))
