@@ -392,3 +392,33 @@ def test_non_finite_environment_values_take_the_divergence_path(tmp_path, what):
     assert 0 < kept["t"] < 640
     resumed = Trainer.resume(tmp_path / "checkpoint.npz")
     assert resumed.t == kept["t"]
+
+
+def test_bootstrap_truncation_decides_the_stored_done_flag(tmp_path, monkeypatch):
+    """A time-limit truncation is stored as not done by default, as done when switched off."""
+    from refcla import envs
+
+    real_load = envs.load
+    monkeypatch.setattr(envs, "load", lambda name, **kw: real_load(name, max_steps=5, **kw))
+    done = {}
+    for bootstrap in (True, False):
+        config = small_config(
+            steps=60, warmup=1000, capacity=64, bootstrap_truncation=bootstrap, eval_every=1000
+        )
+        trainer = Trainer(config)
+        trainer.run(tmp_path / str(bootstrap))
+        assert trainer.replay.size == 60
+        done[bootstrap] = trainer.replay._done[:60].copy()
+    # The warm-up actions do not depend on the flag, so both runs see the same episodes.
+    # Walk them: an episode ends at a termination or at its 5th step (a truncation).
+    truncations = np.zeros(60, dtype=bool)
+    length = 0
+    for i, terminated in enumerate(done[True]):
+        length += 1
+        if terminated:
+            length = 0
+        elif length == 5:
+            truncations[i] = True
+            length = 0
+    assert truncations.any()
+    np.testing.assert_array_equal(done[False], done[True] | truncations)

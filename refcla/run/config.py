@@ -83,6 +83,9 @@ class TrainConfig:
     machine; another count, or ``None`` (the machine's default), makes them depend on it."""
     terminal_reward: bool = True
     """Pay the reward on the terminating step (Gym v2/v4 semantics)."""
+    bootstrap_truncation: bool = True
+    """Bootstrap the TD target through time-limit truncations (``False``: a truncation is
+    stored as terminal, ``d = 1``; the IP sensitivity study of protocol v1, decision V31)."""
     replay: ReplayConfig = field(default_factory=ReplayConfig)
     """The replay layer's options (α, ε, β, S, C, φ, f, weight normalisation)."""
     agent: AgentConfig = field(default_factory=AgentConfig)
@@ -115,6 +118,7 @@ class TrainConfig:
         check_dtype(self.dtype)
         check_threads(self.threads)
         check_bool(self.terminal_reward, "terminal_reward")
+        check_bool(self.bootstrap_truncation, "bootstrap_truncation")
         check_bool(self.stop_at_target, "stop_at_target")
         if self.stop_at_target and TASKS[self.task].eval_target is None:
             raise ValueError(

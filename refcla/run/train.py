@@ -30,7 +30,8 @@ uniform in :math:`\pm\bar a` for the first ``warmup`` steps and without noise fr
 
 The TD target bootstraps through time-limit truncations and not through terminations:
 :math:`y = r + \gamma (1 - d)\, Q'(s', \mu'(s'))` with :math:`d = 1` only when the task
-terminated (dm_env discount 0), so the 1000-step limit does not look like a failure.
+terminated (dm_env discount 0), so the 1000-step limit does not look like a failure
+(``bootstrap_truncation=False`` stores a truncation as terminal instead).
 
 Randomness is an input: a single seed feeds a :class:`numpy.random.SeedSequence`
 whose children drive, each on its own stream, the training environment, the evaluation
@@ -236,7 +237,7 @@ class Trainer:
             ts = self.env.step(act)
             next_obs = flat_observation(ts)
             rew = float(ts.reward)
-            terminated = ts.last() and ts.discount == 0.0
+            terminated = ts.last() and (ts.discount == 0.0 or not c.bootstrap_truncation)
             # Alg. 1 l. 11: store with the maximal priority at κ.
             try:
                 self.replay.add(obs, act, rew, next_obs, terminated)
