@@ -103,6 +103,8 @@ import math
 import numpy as np
 from numba import njit
 
+from refcla.replay.sort_kernels import stable_argsort
+
 __all__ = [
     "OUTCOME_SWAPPED",
     "OUTCOME_NO_PARTNER",
@@ -292,7 +294,7 @@ def segmentation(values, n_fresh, kappa, rank_segment, n_segments):
         fresh_addr[j] = a
         fresh_val[j] = values[a]
     # Alg. 2 l. 4: stable ascending sort; ties keep age order (oldest first).
-    order = np.argsort(fresh_val, kind="mergesort")
+    order = stable_argsort(fresh_val)
     segment_of = np.empty(N, dtype=np.int64)
     counts = np.zeros(S, dtype=np.int64)
     lower_bounds = np.full(S, np.inf)
