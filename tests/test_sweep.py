@@ -564,3 +564,113 @@ def test_the_console_script_finds_a_run_function_beside_the_specs(tmp_path):
     done = subprocess.run(run, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert (out / "summary.csv").is_file()
+
+
+# --------------------------------------------------------------------------- compact results
+
+
+def test_compact_options_change_no_run_id_and_default_to_keeping_everything():
+    """VA1: ``lifetimes`` and ``tables`` are folder options, not run config: the ids of
+    committed results stay, and a spec without them keeps what it always kept."""
+    plain = sweep.resolve_spec(_spec())
+    compact = sweep.resolve_spec(_spec(lifetimes="summary", tables="summary"))
+    assert [r.run_id for r in sweep.expand(plain)] == [r.run_id for r in sweep.expand(compact)]
+    assert (plain["lifetimes"], plain["tables"]) == ("full", "all")
+    assert (compact["lifetimes"], compact["tables"]) == ("summary", "summary")
+
+
+@pytest.mark.parametrize(
+    ("extra", "key"),
+    [({"lifetimes": "some"}, "lifetimes"), ({"tables": ["all"]}, "tables")],
+)
+def test_bad_compact_options_are_rejected_by_name(extra, key):
+    spec = _spec(**extra)
+    before = copy.deepcopy(spec)
+    with pytest.raises(ValueError, match=key):
+        sweep.resolve_spec(spec)
+    assert spec == before
+
+
+def test_lifetime_summary_keeps_the_tail_the_figures_read():
+    import numpy as np
+
+    from refcla.run.tables import lifetime_summary
+
+    life = np.array([100] * 90 + [50, 150, 200, 250, 300, 400, 500, 800, 1200, 5000])
+    s = lifetime_summary({"lifetime": life, "swaps": np.r_[np.zeros(90), np.ones(10)]}, 100)
+    assert s["n"] == 100 and s["max"] == 5000.0 and s["min"] == 50.0
+    assert s["fraction_equal_capacity"] == 0.9
+    assert s["quantiles"]["0.99"] == pytest.approx(np.quantile(life, 0.99))
+    # Bins in units of N: 50 in [0.5, 0.75), the 90 at N in [1, 1.25), 5000 = 50 N last.
+    counts = dict(zip(s["bins_in_capacity"], s["bin_counts"], strict=True))
+    assert counts[0.5] == 1 and counts[1.0] == 90 and counts[10.0] == 2
+    assert sum(s["bin_counts"]) == 100
+    assert s["fraction_swapped"] == 0.1
+    json.dumps(s)  # plain JSON values
+    with pytest.raises(ValueError, match="capacity"):
+        lifetime_summary({"lifetime": life}, 0)
+
+
+def test_compact_sweep_keeps_summaries_and_run_series_and_resumes(tmp_path):
+    spec = sweep.resolve_spec(
+        _spec(lifetimes="summary", tables="summary", grid=[{"scheme": "per", "capacity": 100}])
+    )
+    report = sweep.run_sweep(spec, tmp_path, jobs=1, progress=False)
+    assert report.ok and len(report.completed) == 2
+    assert (tmp_path / "summary.csv").is_file()
+    assert not (tmp_path / "episodes.csv").exists() and not (tmp_path / "eval.csv").exists()
+    for r in report.runs:
+        rdir = tmp_path / "runs" / r.run_id
+        assert not (rdir / "lifetimes.npz").exists()
+        life = json.loads((rdir / "lifetimes.json").read_text())
+        assert life["n"] == 200 and life["fraction_equal_capacity"] == 1.0  # 300 - 100 writes
+        assert (rdir / "episodes.csv").is_file() and (rdir / "eval.csv").is_file()
+    # Compacted runs are still complete: a second call skips them all.
+    again = sweep.run_sweep(spec, tmp_path, jobs=1, progress=False)
+    assert len(again.skipped) == 2 and not again.completed
+
+
+def test_collect_compacts_a_run_finished_before_the_option_and_drops_stale_tables(tmp_path):
+    full = sweep.resolve_spec(_spec(grid=[{"scheme": "per", "capacity": 100}]))
+    sweep.run_sweep(full, tmp_path, jobs=1, progress=False)
+    assert (tmp_path / "episodes.csv").exists()
+    rid = sweep.expand(full)[0].run_id
+    assert (tmp_path / "runs" / rid / "lifetimes.npz").exists()  # "full" keeps the arrays
+    before = _rows(tmp_path / "summary.csv")
+    paths = sweep.collect(tmp_path, tables="summary", lifetimes="none")
+    assert set(paths) == {"summary"}
+    assert not (tmp_path / "episodes.csv").exists()
+    assert not list(tmp_path.glob("runs/*/lifetimes.npz"))
+    assert not list(tmp_path.glob("runs/*/lifetimes.json"))
+    after = _rows(tmp_path / "summary.csv")
+    drop = "attempts"  # counted by run_sweep only, as before
+    assert [{k: v for k, v in r.items() if k != drop} for r in after] == [
+        {k: v for k, v in r.items() if k != drop} for r in before
+    ]
+
+
+def test_compact_run_leaves_a_locked_or_unfinished_run_alone(tmp_path):
+    from refcla.run.tables import compact_run
+
+    rdir = tmp_path / "r"
+    synthetic_run({"scheme": "per", "capacity": 100, "steps": 300, "seed": 0}, rdir)
+    (rdir / "summary.json").write_text('{"capacity": 1')  # truncated: not complete
+    assert compact_run(rdir, "none") is False and (rdir / "lifetimes.npz").exists()
+    (rdir / "summary.json").write_text('{"capacity": 100}')
+    script = (
+        "import sys, time; from refcla.run.lock import run_lock\n"
+        "with run_lock(sys.argv[1]):\n    print('locked', flush=True); time.sleep(30)\n"
+    )
+    holder = subprocess.Popen(
+        [sys.executable, "-c", script, str(rdir)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        assert compact_run(rdir, "none") is False and (rdir / "lifetimes.npz").exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    assert compact_run(rdir, "none") is True and not (rdir / "lifetimes.npz").exists()
+    assert compact_run(rdir, "none") is False  # idempotent
+    with pytest.raises(ValueError, match="lifetimes"):
+        compact_run(rdir, "some")

@@ -18,6 +18,9 @@ structure as JSON (any Python)::
     description = "Fig. 6 (a)"
     seeds = 5                            # seeds 0..4 for grids that give none (or a list)
     keep_checkpoints = false             # delete the checkpoint once a run is complete
+    lifetimes = "full"                   # a finished run's lifetimes.npz: "full" (kept),
+                                         # "summary" (lifetimes.json instead) or "none"
+    tables = "all"                       # tidy tables: "all" or "summary" (summary.csv only)
     run = "refcla.run.sweep:train_run"       # the run function, "module:function"
 
     [config]                             # TrainConfig fields shared by every run
@@ -40,6 +43,11 @@ structure as JSON (any Python)::
 duplicate points this creates are dropped. ``capacity = "equal:N"`` is the PER buffer
 size M whose memory matches PER+CLA at buffer size N, M ≈ N + N_Extra (Eq. (10),
 Table I), computed with ``refcla.replay.memory``.
+
+``lifetimes`` and ``tables`` say what a results folder keeps (decision VA1); they are
+not part of any run's configuration, so they change no run id, and a spec without them
+keeps everything, as before.
+
 This module imports only the standard library and the NumPy-free configs at import time,
 so that building the ``refcla`` parser stays cheap.
 """
@@ -61,6 +69,8 @@ from refcla.run.config import TrainConfig
 
 __all__ = [
     "DEFAULT_RUN",
+    "LIFETIMES_CHOICES",
+    "TABLES_CHOICES",
     "Run",
     "config_hash",
     "equal_memory_capacity",
@@ -82,6 +92,8 @@ _SPEC_KEYS = {
     "description",
     "seeds",
     "keep_checkpoints",
+    "lifetimes",
+    "tables",
     "run",
     "config",
     "full",
@@ -89,6 +101,10 @@ _SPEC_KEYS = {
 }
 _GRID_KEYS = {"label", "config", *_AXES}
 _FULL_KEYS = {"seeds", "config", "grid"}
+#: What a finished run keeps of its lifetimes.npz (``lifetimes``) and which tidy tables
+#: a results folder gets (``tables``); the first value is the default.
+LIFETIMES_CHOICES = ("full", "summary", "none")
+TABLES_CHOICES = ("all", "summary")
 
 
 def load_spec(path: str | os.PathLike) -> dict:
@@ -211,6 +227,12 @@ def resolve_spec(
     keep = spec.get("keep_checkpoints", False)
     if not isinstance(keep, bool):
         raise ValueError(f"keep_checkpoints must be true or false, got {keep!r}")
+    lifetimes = spec.get("lifetimes", LIFETIMES_CHOICES[0])
+    if lifetimes not in LIFETIMES_CHOICES:
+        raise ValueError(f"lifetimes must be one of {list(LIFETIMES_CHOICES)}, got {lifetimes!r}")
+    tables = spec.get("tables", TABLES_CHOICES[0])
+    if tables not in TABLES_CHOICES:
+        raise ValueError(f"tables must be one of {list(TABLES_CHOICES)}, got {tables!r}")
     out_grids = [
         _resolve_grid(grid, f"grid[{g}]", top_seeds, seeds) for g, grid in enumerate(grids)
     ]
@@ -219,6 +241,8 @@ def resolve_spec(
         "description": str(spec.get("description", "")),
         "run": run,
         "keep_checkpoints": keep,
+        "lifetimes": lifetimes,
+        "tables": tables,
         "full": bool(full),
         "config": config,
         "grid": out_grids,

@@ -42,6 +42,28 @@ Results layout
                              running, or always with keep_checkpoints = true; error.txt
                              after a failure), and .lock, the writer's lock file
 
+Compact results (decision VA1)
+------------------------------
+Two spec options keep a results folder small enough to commit without losing what the
+figures read; neither is part of a run's configuration, so neither changes a run id:
+
+* ``lifetimes = "full" | "summary" | "none"``: what a *finished* run keeps of its
+  ``lifetimes.npz`` (about 300 KB for 30,000 steps). ``"summary"`` replaces it by
+  ``lifetimes.json`` (count, mean, quantiles up to 0.999, maximum, the share equal to N,
+  a histogram in units of N; ``refcla.run.tables.lifetime_summary``), ``"none"`` drops
+  it. Applied as each run completes and again by every ``collect``, so a run that
+  finished while the sweep was killed is compacted on the next call. Default ``"full"``
+  (Figs. 4 and 5 read the arrays).
+* ``tables = "all" | "summary"``: ``"summary"`` writes ``summary.csv`` only; the
+  per-episode and per-evaluation series stay in ``runs/<id>/episodes.csv`` and
+  ``eval.csv`` (the aggregated copies repeat the seven run keys on every row: 14 MB for
+  the 40 runs of the first Fig. 6 IDP sweep) and an older copy is removed. ``refcla
+  sweep SPEC --out DIR --collect --set ...`` rebuilds the tables at any time. Default
+  ``"all"``.
+
+A run is complete when ``summary.json`` is, whatever the options (V5), so compacting
+never makes a finished run run again.
+
 Execution
 ---------
 ``backend="local"`` runs a ``ProcessPoolExecutor`` with the *spawn* start method and
@@ -96,7 +118,7 @@ from refcla.run.spec import (
     run_id,
     validate_runs,
 )
-from refcla.run.tables import collect, is_complete, write_atomic
+from refcla.run.tables import collect, compact_run, is_complete, write_atomic
 
 # Names of refcla.run.spec and refcla.run.tables stay importable from here (the 0.2 API).
 __all__ = [
@@ -113,6 +135,7 @@ __all__ = [
     "SweepReport",
     "add_sweep_parser",
     "collect",
+    "compact_run",
     "expand",
     "is_complete",
     "load_spec",
@@ -443,7 +466,8 @@ def run_sweep(
     write_atomic(out / "spec.json", json.dumps(spec, indent=2, sort_keys=True) + "\n")
     skipped = [r.run_id for r in runs if is_complete(out / "runs" / r.run_id)]
     pending = [r for r in runs if r.run_id not in set(skipped)]
-    book = _Bookkeeping(out, spec["keep_checkpoints"], retries, log, pending)
+    lifetimes = spec.get("lifetimes", "full")
+    book = _Bookkeeping(out, spec["keep_checkpoints"], retries, log, pending, lifetimes)
     if progress:
         from tqdm import tqdm
 
@@ -464,7 +488,7 @@ def run_sweep(
     finally:
         if book.bar is not None:
             book.bar.close()
-    collect(out, runs, book.attempts)
+    collect(out, runs, book.attempts, tables=spec.get("tables", "all"), lifetimes=lifetimes)
     elapsed = time.perf_counter() - start
     return SweepReport(out, runs, skipped, book.completed, book.failed, book.attempts, elapsed)
 
@@ -473,9 +497,16 @@ class _Bookkeeping:
     """The driver's record of one sweep: attempts, completions, failures, the progress bar."""
 
     def __init__(
-        self, out: Path, keep_checkpoints: bool, retries: int, log: Callable, pending: list
+        self,
+        out: Path,
+        keep_checkpoints: bool,
+        retries: int,
+        log: Callable,
+        pending: list,
+        lifetimes: str = "full",
     ) -> None:
         self.out, self.keep, self.retries, self.log = out, keep_checkpoints, retries, log
+        self.lifetimes = lifetimes
         self.attempts = {r.run_id: 0 for r in pending}
         self.completed: list[str] = []
         self.failed: dict = {}
@@ -527,6 +558,7 @@ class _Bookkeeping:
             if not self.keep:
                 with contextlib.suppress(RunLockedError), run_lock(rdir):
                     (rdir / _checkpoint_name()).unlink(missing_ok=True)
+            compact_run(rdir, self.lifetimes)
             self._tick(True)
             return None
         err = outcome.error or "run function returned without summary.json"
@@ -560,7 +592,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             raise FileNotFoundError(
                 errno.ENOENT, "not found: nothing to collect", str(out / "spec.json")
             )
-        paths = collect(out, expand(spec))
+        paths = collect(out, expand(spec), tables=spec["tables"], lifetimes=spec["lifetimes"])
         print("\n".join(str(p) for p in paths.values()))
         return 0
     if args.dry_run:
