@@ -13,12 +13,16 @@ ignored). Values are compared recursively:
 * lists and objects: the length, then each item (objects in sorted key order).
 
 The first differing value is reported with its path (``steps[1].swaps[0,1]``).
-:func:`compare_outputs` gives each output of a case its own verdict (decision X1).
+:func:`compare_outputs` gives each output of a case its own verdict (decision X1); a
+precision profile (:mod:`refcla.golden.precision`) may give an output its own tolerance
+or leave some of its elements out (decisions PS1-PS4), and a flag may add a hint to a
+failing output (:data:`FLAG_HINTS`, decision PS9).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,6 +34,7 @@ __all__ = [
     "OUTPUT_STATUSES",
     "MASS_ALIASES",
     "MASS_RTOL",
+    "FLAG_HINTS",
     "compare",
     "compare_outputs",
     "causal_rank",
@@ -319,6 +324,9 @@ def compare_outputs(
     rtol: float,
     absent: dict[str, str] | None = None,
     alpha: float | None = None,
+    tolerances: Mapping[str, tuple[float, float]] | None = None,
+    masks: Mapping[str, tuple[np.ndarray, str]] | None = None,
+    flags: Sequence[str] = (),
 ) -> dict[str, OutputVerdict]:
     """Compare every output on its own: ``{name: OutputVerdict}`` in causal order.
 
@@ -329,8 +337,17 @@ def compare_outputs(
     but ``leaf_masses`` or ``max_leaf_mass`` is given and the case has ``alpha``, the
     masses are compared with ``p ** alpha`` of the expected values, with rtol at least
     :data:`MASS_RTOL`.
+
+    ``tolerances`` maps an output (or a mass alias, ``leaf_masses``) to its own
+    ``(atol, rtol)`` in place of the case's. ``masks`` maps an array output to
+    ``(mask, why)``: only the elements where ``mask`` is true are compared (the others
+    take the expected value, so paths keep their indices), the verdict's detail says how
+    many were left out and why, and an output with no element left is ``n/a``. A failing
+    output of a case with one of ``flags`` in :data:`FLAG_HINTS` gets that hint.
     """
     absent = absent or {}
+    tolerances = tolerances or {}
+    masks = masks or {}
     verdicts: dict[str, OutputVerdict] = {}
     if not isinstance(actual, dict):
         m = Mismatch("$", "an object", type(actual).__name__, atol, rtol, "not an object")
@@ -350,10 +367,17 @@ def compare_outputs(
         if key in absent:
             verdicts[key] = OutputVerdict("n/a", absent[key])
             continue
+        k_atol, k_rtol = tolerances.get(key, (atol, rtol))
+        mask, why = masks.get(key, (None, ""))
+        if mask is not None and not np.any(mask):
+            verdicts[key] = OutputVerdict("n/a", why)
+            continue
         alias = MASS_ALIASES.get(key)
         if key not in actual and alias in actual and alpha is not None:
             masses = _masses(value, alpha)
-            m = compare(masses, actual[alias], atol, max(rtol, MASS_RTOL), alias)
+            m_atol, m_rtol = tolerances.get(alias, (k_atol, k_rtol))
+            got = _masked(masses, actual[alias], mask)
+            m = compare(masses, got, m_atol, max(m_rtol, MASS_RTOL), alias)
             if m is not None:
                 m = Mismatch(
                     m.path,
@@ -363,11 +387,65 @@ def compare_outputs(
                     m.rtol,
                     (m.reason + "; " if m.reason else "") + f"p^alpha, alpha={alpha!r}",
                 )
-            verdicts[key] = _verdict(m, f"as {alias} = p^alpha")
+            verdicts[key] = _hinted(_verdict(m, f"as {alias} = p^alpha"), key, flags, mask, why)
             continue
-        sub_actual = {key: actual[key]} if key in actual else {}
-        verdicts[key] = _verdict(compare({key: value}, sub_actual, atol, rtol))
+        sub_actual = {key: _masked(value, actual[key], mask)} if key in actual else {}
+        m = compare({key: value}, sub_actual, k_atol, k_rtol)
+        verdicts[key] = _hinted(_verdict(m), key, flags, mask, why)
     return verdicts
+
+
+#: Hints for a failing output of a case with this flag, where the flag's note alone
+#: would call a defensible convention a bug (decision PS9): flag -> (outputs, hint).
+FLAG_HINTS: dict[str, tuple[tuple[str, ...], str]] = {
+    "Boundary": (
+        ("indices",),
+        "Boundary: these queries are given exactly and sit on prefix sums, so the interval "
+        "convention is part of the contract here: refcla's intervals are [lo, hi). A "
+        "(lo, hi] search is a convention rather than a sampling bug: for i.i.d. "
+        "continuous draws it differs only on a set of measure zero (the statistical mode "
+        "neither can nor does flag it), but stratified queries from given uniforms do "
+        "land on boundaries, so it is a hard failure wherever the draws are exact",
+    ),
+}
+
+
+def _masked(expected: Any, actual: Any, mask: np.ndarray | None) -> Any:
+    """``actual`` with the elements outside ``mask`` replaced by the expected ones."""
+    if mask is None or not isinstance(expected, np.ndarray):
+        return actual
+    try:
+        arr = np.array(actual)
+    except Exception:  # noqa: BLE001 - let compare() report what the adapter sent
+        return actual
+    if arr.shape != expected.shape or mask.shape != expected.shape:
+        return actual
+    if arr.dtype.kind != expected.dtype.kind and not (
+        arr.dtype.kind in "iu" and expected.dtype.kind in "iu"
+    ):
+        if expected.dtype.kind in "iub" or arr.dtype.kind not in "iuf":
+            return actual  # the wrong kind is reported as such, not patched over
+        arr = arr.astype(np.float64)
+    arr[~mask] = expected[~mask]
+    return arr
+
+
+def _hinted(
+    v: OutputVerdict, key: str, flags: Sequence[str], mask: np.ndarray | None, why: str
+) -> OutputVerdict:
+    """Add the masked-element count and any flag hint to a verdict."""
+    notes = []
+    if mask is not None and not np.all(mask):
+        left = int(mask.size - np.count_nonzero(mask))
+        notes.append(f"{left} of {mask.size} elements not compared: {why}")
+    if v.status == "fail":
+        notes.extend(
+            hint for f in flags for outs, hint in [FLAG_HINTS.get(f, ((), ""))] if key in outs
+        )
+    if not notes:
+        return v
+    detail = "; ".join([v.detail, *notes] if v.detail else notes)
+    return OutputVerdict(v.status, detail, v.mismatch)
 
 
 def _masses(p: Any, alpha: float) -> Any:
