@@ -374,6 +374,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`refcla memory | head`): exit quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so the exit's own flush does not fail too
+        return 141  # 128 + SIGPIPE, as a shell reports a tool killed by the broken pipe
     except FloatingPointError as exc:  # DivergenceError outside a train run
         print(f"{prog}: diverged: {_describe(exc)}", file=sys.stderr)
         return 3

@@ -220,3 +220,20 @@ def test_a_run_without_updates_prints_a_note(tmp_path, capsys):
     out = tmp_path / "r"
     assert main(["train", "--steps", "40", "--out", str(out), *FAST]) == 0
     assert "note: no network update" in capsys.readouterr().err
+
+
+def test_a_closed_pipe_ends_quietly():
+    """``refcla memory | head -1``: no error line when the reader goes away early."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "refcla", "memory", "--capacity", "1000"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    proc.stdout.close()  # the reader goes away before the first line
+    err = proc.stderr.read().decode()
+    code = proc.wait(timeout=60)
+    assert err == ""
+    assert code in (0, 141)
