@@ -195,6 +195,8 @@ class Trainer:
         self.beta = BetaSchedule.from_config(c.replay)
         self.noise_rng = np.random.default_rng(noise_ss)
         self.sample_rng = np.random.default_rng(sample_ss)
+        # The replay fast path's reused batch (decision FP1): filled by sample_into.
+        self._batch = self.replay.sample_buffer(c.batch_size)
         self.warmup_rng = np.random.default_rng(warm_ss)
         self.t = 0  # environment steps taken
         self.episode = 0
@@ -261,7 +263,8 @@ class Trainer:
     def _update(self, exploring: bool) -> None:
         """Alg. 1 l. 13–24 for one mini-batch."""
         beta = self.beta.step()
-        batch = self.replay.sample(self.config.batch_size, self.sample_rng, beta)  # Alg. 1 l. 14–15
+        # Alg. 1 l. 14–15: the fast path, bit-identical to sample(K, rng, beta) (FP1).
+        batch = self.replay.sample_into(self._batch, self.sample_rng, beta)
         try:
             td = self.agent.update(batch, batch.weights)  # Alg. 1 l. 15, 19–23
         except FloatingPointError as exc:
