@@ -50,6 +50,7 @@ __all__ = [
     "gamma",
     "profile",
     "sampling_errors",
+    "with_margin",
 ]
 
 #: The unit roundoff of float32 (half an ulp of 1).
@@ -93,7 +94,7 @@ def gamma(k: int, u: float = U32) -> float:
     return k * u / (1 - k * u)
 
 
-def _tol(e: float) -> float:
+def with_margin(e: float) -> float:
     """A derived relative bound with its margin for second-order terms."""
     return 0.0 if e == 0 else e * 1.01 + 2.0**-50
 
@@ -360,7 +361,9 @@ class Float32Profile(Profile):
             why = "the query rounds to a float32 in another leaf's interval"
         else:
             plan.tolerances.update(
-                leaves=(0.0, _tol(U32)), min=(0.0, _tol(U32)), total=(0.0, _tol(U32 + gamma(d)))
+                leaves=(0.0, with_margin(U32)),
+                min=(0.0, with_margin(U32)),
+                total=(0.0, with_margin(U32 + gamma(d))),
             )
             ok = _robust(leaves, q, U32, U32, d)
             why = "the query is within float32 rounding of an interval boundary"
@@ -389,10 +392,10 @@ class Float32Profile(Profile):
         e = sampling_errors(p, alpha, beta, cap, w)
         plan = CasePlan()
         plan.tolerances.update(
-            priorities=(0.0, _tol(e["p"])),
-            leaf_masses=(0.0, _tol(e["m"])),
-            probabilities=(0.0, _tol(e["P"])),
-            weights=(0.0, _tol(e["w"])),
+            priorities=(0.0, with_margin(e["p"])),
+            leaf_masses=(0.0, with_margin(e["m"])),
+            probabilities=(0.0, with_margin(e["P"])),
+            weights=(0.0, with_margin(e["w"])),
         )
         K = uniforms.size
         total = float(np.sum(m))
@@ -417,10 +420,10 @@ class Float32Profile(Profile):
         start, inc = float(x["start"]), float(x["increment"])
         plan = CasePlan()
         if start >= 0 and inc >= 0:
-            plan.tolerances["beta"] = (0.0, _tol(gamma(3)))
+            plan.tolerances["beta"] = (0.0, with_margin(gamma(3)))
         else:  # terms of both signs: an absolute bound on the sum of their magnitudes
             top = abs(start) + abs(inc) * float(np.max(np.abs(n)) if n.size else 0)
-            plan.tolerances["beta"] = (_tol(gamma(3)) * top, 0.0)
+            plan.tolerances["beta"] = (with_margin(gamma(3)) * top, 0.0)
         return plan
 
     def _replay_writes(self, x: dict, expected: dict) -> CasePlan:
@@ -434,9 +437,9 @@ class Float32Profile(Profile):
         e = sampling_errors(p, alpha, 0.0, int(x["capacity"]))
         plan = CasePlan()
         for name in ("priorities", "max_priority"):
-            plan.tolerances[name] = (0.0, _tol(e["p"]))
+            plan.tolerances[name] = (0.0, with_margin(e["p"]))
         for name in ("leaf_masses", "max_leaf_mass"):
-            plan.tolerances[name] = (0.0, _tol(e["m"]))
+            plan.tolerances[name] = (0.0, with_margin(e["m"]))
         if x["replacement"] == "smallest" and alpha != 0:
             distinct = np.unique(p)
             gaps = alpha * np.log(distinct[1:] / distinct[:-1]) if distinct.size > 1 else []
@@ -478,7 +481,7 @@ class Float32Profile(Profile):
         n, S, C = int(x["n"]), int(x["n_segments"]), float(x["C"])
         e_f, ok = self._table_robust(n, S, C)
         plan = CasePlan()
-        plan.tolerances["F"] = (0.0, _tol(float(np.max(e_f)) if e_f.size else 0.0))
+        plan.tolerances["F"] = (0.0, with_margin(float(np.max(e_f)) if e_f.size else 0.0))
         plan.masks["rank_segment"] = (ok, "S*F(i) is within float32 rounding of an integer")
         if not ok.all():
             plan.absent["sizes"] = (
@@ -502,7 +505,7 @@ class Float32Profile(Profile):
                 why = "a rank's S*F(i) is within float32 rounding of an integer"
         if why:
             return CasePlan(reason=f"precision float32: {why}")
-        return CasePlan(tolerances={"lower_bounds": (0.0, _tol(U32))})
+        return CasePlan(tolerances={"lower_bounds": (0.0, with_margin(U32))})
 
     def _classification_swap(self, x: dict, expected: dict) -> CasePlan:
         lb = _f64(x["lower_bounds"])
