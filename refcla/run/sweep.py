@@ -64,6 +64,10 @@ figures read; neither is part of a run's configuration, so neither changes a run
 A run is complete when ``summary.json`` is, whatever the options (V5), so compacting
 never makes a finished run run again.
 
+Run functions other than ``train_run`` have their configs checked before the first run
+only when they say they take ``TrainConfig`` fields, with a ``train_config = True``
+attribute (``validation.diagnostic_run:diagnostic_run`` does).
+
 Execution
 ---------
 ``backend="local"`` runs a ``ProcessPoolExecutor`` with the *spawn* start method and
@@ -462,6 +466,8 @@ def run_sweep(
     validate_runs(runs, run_name)
     if isinstance(run, str):
         _check_run_function(run)
+    if getattr(_resolve_run(run), "train_config", False):  # a wrapper of train_run
+        validate_runs(runs, DEFAULT_RUN)
     out = _make_results_folder(Path(out))
     write_atomic(out / "spec.json", json.dumps(spec, indent=2, sort_keys=True) + "\n")
     skipped = [r.run_id for r in runs if is_complete(out / "runs" / r.run_id)]
