@@ -6,17 +6,24 @@ One cycle (issue 2) is what a training step asks of the buffer:
    s', done at the inverted-double-pendulum record shape (obs 11, act 1);
 2. update the 64 priorities with new TD errors.
 
+refcla's cycle is timed twice: through the safe API (``sample``: a fresh ``Batch`` per
+call) and through the fast path as ``Trainer`` runs it (``sample_into`` into a reused
+``SampleBuffer``, ``refcla.replay.fast``).
+
 For each capacity N the buffer is filled with N random transitions, every priority is
 set once from random TD errors (so that the tree is not flat), and then blocks of cycles
-are timed. refcla and cpprb blocks alternate, so both see the same machine load. The
-table reports the median over the repeats of the mean time per cycle in a block.
+are timed. Blocks alternate (safe, fast, cpprb), so all see the same machine load. The
+table reports the median over the repeats of the mean time per cycle in a block, in
+wall-clock time and in thread CPU time; the breakdown and the floor use thread CPU time.
+The tree-layout experiment (decision FP4) times the descent in the heap layout against
+a cache-blocked layout of the same tree.
 
 Start-up: the time of the first ``sample`` call in a fresh process, cold (empty Numba
 cache: every kernel compiles) and warm (a second process that loads the cache).
 
 Usage::
 
-    OPENBLAS_NUM_THREADS=1 python validation/benchmarks/replay.py [--quick]
+    OPENBLAS_NUM_THREADS=1 python validation/benchmarks/replay.py [--quick] [--repeats 11]
 
 Writes ``results/replay.json`` next to this file.
 """
@@ -86,15 +93,32 @@ def _fill_cpprb(n: int, rng: np.random.Generator):
     return buf
 
 
-def _time_block(cycle, tds: np.ndarray) -> float:
-    """Mean seconds per cycle over one block (one TD-error row per cycle)."""
-    t0 = time.perf_counter()
+def _time_block(cycle, tds: np.ndarray) -> tuple[float, float]:
+    """Mean seconds per cycle over one block (one TD-error row per cycle): wall-clock
+    (``perf_counter``) and this thread's CPU time (``thread_time``, which leaves out the
+    time the process waited for a core on a shared machine)."""
+    c0, t0 = time.thread_time(), time.perf_counter()
     for td in tds:
         cycle(td)
-    return (time.perf_counter() - t0) / tds.shape[0]
+    t1, c1 = time.perf_counter(), time.thread_time()
+    return (t1 - t0) / tds.shape[0], (c1 - c0) / tds.shape[0]
+
+
+def _stats(prefix: str, times: list[tuple[float, float]]) -> dict:
+    wall = [t[0] * 1e6 for t in times]
+    cpu = [t[1] * 1e6 for t in times]
+    return {
+        f"{prefix}_us": statistics.median(wall),
+        f"{prefix}_us_min": min(wall),
+        f"{prefix}_us_all": wall,
+        f"{prefix}_cpu_us": statistics.median(cpu),
+        f"{prefix}_cpu_us_all": cpu,
+    }
 
 
 def bench_cycles(sizes: list[int], repeats: int, block: int, seed: int = 0) -> list[dict]:
+    """The PER cycle of refcla's safe path (``sample``), its fast path (``sample_into`` as
+    ``Trainer`` uses it) and cpprb, in blocks that alternate safe, fast, cpprb."""
     rng = np.random.default_rng(seed)
     try:
         import cpprb  # noqa: F401
@@ -111,6 +135,12 @@ def bench_cycles(sizes: list[int], repeats: int, block: int, seed: int = 0) -> l
             b = buf.sample(K, g, BETA)
             buf.update_priorities(b.indices, td)
 
+        out = ours.sample_buffer(K)
+
+        def cycle_fast(td, buf=ours, g=sample_rng, out=out):
+            b = buf.sample_into(out, g, BETA)
+            buf.update_priorities(b.indices, td)
+
         theirs = _fill_cpprb(n, rng) if have_cpprb else None
 
         def cycle_cpprb(td, buf=theirs):
@@ -119,32 +149,34 @@ def bench_cycles(sizes: list[int], repeats: int, block: int, seed: int = 0) -> l
 
         tds = np.abs(rng.normal(size=(block, K)))
         cycle_ours(tds[0])  # compile / warm up
+        cycle_fast(tds[0])
         if have_cpprb:
             cycle_cpprb(tds[0])
-        t_ours, t_cpprb = [], []
+        t_ours, t_fast, t_cpprb = [], [], []
         for _ in range(repeats):
             t_ours.append(_time_block(cycle_ours, tds))
+            t_fast.append(_time_block(cycle_fast, tds))
             if have_cpprb:
                 t_cpprb.append(_time_block(cycle_cpprb, tds))
-        row = {
-            "N": n,
-            "refcla_us": statistics.median(t_ours) * 1e6,
-            "refcla_us_min": min(t_ours) * 1e6,
-            "refcla_us_all": [t * 1e6 for t in t_ours],
-        }
+        row = {"N": n, **_stats("refcla", t_ours), **_stats("fast", t_fast)}
         if have_cpprb:
-            row["cpprb_us"] = statistics.median(t_cpprb) * 1e6
-            row["cpprb_us_min"] = min(t_cpprb) * 1e6
-            row["speedup_of_minima"] = row["cpprb_us_min"] / row["refcla_us_min"]
-            row["cpprb_us_all"] = [t * 1e6 for t in t_cpprb]
+            row.update(_stats("cpprb", t_cpprb))
             row["speedup"] = row["cpprb_us"] / row["refcla_us"]
+            row["speedup_of_minima"] = row["cpprb_us_min"] / row["refcla_us_min"]
+            row["fast_speedup"] = row["cpprb_us"] / row["fast_us"]
+            row["fast_speedup_of_minima"] = row["cpprb_us_min"] / row["fast_us_min"]
+            row["fast_speedup_cpu"] = row["cpprb_cpu_us"] / row["fast_cpu_us"]
+            # Per repeat the blocks ran back to back: the median of the paired ratios.
+            paired = [c[0] / f[0] for c, f in zip(t_cpprb, t_fast, strict=True)]
+            row["fast_speedup_paired"] = statistics.median(paired)
         rows.append(row)
         print(_format_row(row), flush=True)
     return rows
 
 
 def _nothing_kernels():
-    """Numba functions that do nothing, with the arity of the sample and update kernels."""
+    """Numba functions that do nothing, with the arities of the kernels (and one that
+    takes a ``Generator``: the cost of drawing inside the compiled call)."""
     from numba import njit
 
     @njit
@@ -155,24 +187,37 @@ def _nothing_kernels():
     def nothing11(a, b, c, d, e, f, g, h, i, j, k):
         return 0
 
-    return nothing19, nothing11
+    @njit
+    def nothing9(a, b, c, d, e, f, g, h, i):
+        return 0
+
+    @njit
+    def nothing7(a, b, c, d, e, f, g):
+        return 0
+
+    @njit
+    def nothing_generator(rng):
+        return 0
+
+    return nothing19, nothing11, nothing9, nothing7, nothing_generator
 
 
 def _compiled_cycles():
-    """A Numba loop running the sample and update kernels back to back over a block: the
-    compiled work of the cycle, in the cycle's own cache state, with no Python in it."""
+    """A Numba loop running the packed sample and update kernels back to back over a
+    block: the compiled work of the cycle, in the cycle's own cache state, with no Python
+    in it (the packed kernels call the 19- and 11-argument ones: the same work)."""
     from numba import njit
 
-    from refcla.replay.per import replay_sample, replay_update
+    from refcla.replay.per_kernels import replay_sample_into, replay_update_into
 
     @njit
-    def cycles(sums, mins, size, uniforms, beta, glob, obs, act, rew, nxt, done,
-               idx, w, prob, o_obs, o_act, o_rew, o_nxt, o_done,
-               p, max_p, alpha, eps, m_max, n_filled, tds):  # fmt: skip
+    def cycles(nodes, meta, records, done, p, params, n_filled, uniforms, beta, work, out,
+               out_idx, out_done, tds):  # fmt: skip
+        K = out_idx.shape[0]
         for i in range(uniforms.shape[0]):
-            replay_sample(sums, mins, size, uniforms[i], beta, glob, obs, act, rew, nxt, done,
-                          idx, w, prob, o_obs, o_act, o_rew, o_nxt, o_done)  # fmt: skip
-            replay_update(sums, mins, size, p, max_p, alpha, eps, m_max, n_filled, idx, tds[i])
+            work[:K] = uniforms[i]
+            replay_sample_into(nodes, meta, records, done, work, beta, out, out_idx, out_done)
+            replay_update_into(nodes, meta, p, params, n_filled, out_idx, tds[i])
         return 0
 
     return cycles
@@ -180,15 +225,19 @@ def _compiled_cycles():
 
 def _parts(buf, g, uniforms, batches, tds):
     """The pieces of one cycle, each a function that runs them over the whole block."""
-    from refcla.replay.per import replay_sample, replay_update
+    from refcla.replay.per_kernels import replay_sample, replay_sample_into, replay_update_into
 
-    nothing19, nothing11 = _nothing_kernels()
+    nothing19, nothing11, nothing9, nothing7, nothing_generator = _nothing_kernels()
     cycles = _compiled_cycles()
     out = buf._draw(uniforms[0], BETA)
     outs = (out.indices, out.weights, out.probabilities, out.obs, out.act, out.rew)
     outs = outs + (out.next_obs, out.done)
-    pre, store, upd = buf._sample_args, buf._store, buf._update_args
-    cycle_args = (*pre, uniforms, BETA, False, *store, *outs, *upd[3:], buf.size, tds)
+    pre, store = buf._sample_args, buf._store
+    fast_store, fast_update = buf._fast_store, buf._fast_update
+    sb = buf.sample_buffer(K)
+    packed_out = (sb._out, sb._idx, sb._done)
+    cycle_args = (*fast_update[:1], *fast_store[1:], *fast_update[2:], buf.size, uniforms, BETA)
+    cycle_args += (sb._work, *packed_out, tds)
     row_obs, row_act = np.full(OBS_DIM, 0.25), np.full(ACT_DIM, -0.5)
     block = uniforms.shape[0]
 
@@ -212,30 +261,48 @@ def _parts(buf, g, uniforms, batches, tds):
 
         return run
 
+    def fill(i):
+        sb.uniforms[:] = uniforms[i]
+
     return {
         "compiled cycle": lambda: cycles(*cycle_args),
         "rng.random(64)": each(lambda i: g.random(K)),
+        "rng.random(out=)": each(lambda i: g.random(out=sb.uniforms)),
         "8 output arrays": each(alloc),
         "dispatch, 19 args": each(
             lambda i: nothing19(*pre, uniforms[i], BETA, False, *store, *outs)
         ),
+        "dispatch, 9 args": each(lambda i: nothing9(*fast_store, sb._work, BETA, *packed_out)),
+        "dispatch, a Generator": each(lambda i: nothing_generator(g)),
         "sample kernel": each(
             lambda i: replay_sample(*pre, uniforms[i], BETA, False, *store, *outs)
         ),
+        "packed sample kernel": each(
+            lambda i: (fill(i), replay_sample_into(*fast_store, sb._work, BETA, *packed_out))
+        ),
         "sample()": each(lambda i: buf.sample(K, g, BETA)),
-        "dispatch, 11 args": each(lambda i: nothing11(*upd, buf.size, batches[i].indices, tds[i])),
-        "update kernel": each(lambda i: replay_update(*upd, buf.size, batches[i].indices, tds[i])),
+        "sample_into()": each(lambda i: buf.sample_into(sb, g, BETA)),
+        "dispatch, 11 args": each(
+            lambda i: nothing11(*buf._update_args, buf.size, batches[i].indices, tds[i])
+        ),
+        "dispatch, 7 args": each(
+            lambda i: nothing7(*fast_update, buf.size, batches[i].indices, tds[i])
+        ),
+        "packed update kernel": each(
+            lambda i: replay_update_into(*fast_update, buf.size, batches[i].indices, tds[i])
+        ),
         "update_priorities()": each(lambda i: buf.update_priorities(batches[i].indices, tds[i])),
         "add()": each(lambda i: buf.add(row_obs, row_act, 0.5, row_obs, False)),
     }
 
 
 def bench_breakdown(sizes: list[int], repeats: int, block: int = 2000, seed: int = 0) -> list[dict]:
-    """Where one refcla cycle spends its time: the parts timed one by one (median µs).
+    """Where one refcla cycle spends its time: the parts timed one by one (median µs of
+    thread CPU time, which a shared machine's waiting for a core does not inflate).
 
     ``dispatch`` is a Numba function that does nothing, called with the same arguments as
     the kernel: the cost of crossing from Python into compiled code. ``compiled cycle``
-    runs both kernels from a Numba loop (:func:`_compiled_cycles`).
+    runs both packed kernels from a Numba loop (:func:`_compiled_cycles`).
     """
     rng = np.random.default_rng(seed)
     rows = []
@@ -250,9 +317,9 @@ def bench_breakdown(sizes: list[int], repeats: int, block: int = 2000, seed: int
             run()  # compile, warm
             times = []
             for _ in range(repeats):
-                t0 = time.perf_counter()
+                t0 = time.thread_time()
                 run()
-                times.append((time.perf_counter() - t0) / block * 1e6)
+                times.append((time.thread_time() - t0) / block * 1e6)
             row[name] = statistics.median(times)
         rows.append(row)
         print(f"N = {n:>8,d}   " + "   ".join(f"{k} {v:.2f}" for k, v in row.items() if k != "N"))
@@ -263,27 +330,149 @@ def floor_against_target(breakdown: list[dict], cycles: list[dict], target: floa
     """The part of a cycle that no Python-side change can remove, against the 5x budget.
 
     floor = compiled cycle (the sample and update kernels run back to back from a Numba
-    loop, in the cache state of a real cycle) + rng.random(64) + the 8 fresh output
-    arrays: the compiled work itself, the Generator draw the API takes as input, and a
-    batch that aliases no other. budget = cpprb / 5.
+    loop, in the cache state of a real cycle) + the Generator draw into the caller's
+    buffer (``rng.random(out=)``): the compiled work itself and the draws the API takes as
+    input; the fast path allocates nothing. budget = cpprb / 5 (thread CPU time of the
+    cycle benchmark, the same clock as the breakdown). ``fast`` is the fast path's cycle.
     """
     by_n = {row["N"]: row for row in cycles}
     out = []
     for part in breakdown:
         work = part["compiled cycle"]
-        floor = work + part["rng.random(64)"] + part["8 output arrays"]
+        floor = work + part["rng.random(out=)"]
         row = {"N": part["N"], "compiled_work_us": work, "floor_us": floor}
-        cpprb = by_n.get(part["N"], {}).get("cpprb_us")
+        cyc = by_n.get(part["N"], {})
+        line = f"N = {part['N']:>8,d}   compiled work {work:.2f} us, floor {floor:.2f} us"
+        if "fast_cpu_us" in cyc:
+            row["fast_cpu_us"] = cyc["fast_cpu_us"]
+            row["fast_over_floor"] = cyc["fast_cpu_us"] / floor
+            line += f", fast path {cyc['fast_cpu_us']:.2f} us ({cyc['fast_cpu_us'] / floor:.2f}x)"
+        cpprb = cyc.get("cpprb_cpu_us")
         if cpprb is not None:
             row["budget_us"] = cpprb / target
             row["best_possible_speedup"] = cpprb / floor
-        out.append(row)
-        line = f"N = {part['N']:>8,d}   compiled work {work:.2f} us, floor {floor:.2f} us"
-        if cpprb is not None:
             line += f", {target:g}x budget {cpprb / target:.2f} us"
             line += f" (best possible {cpprb / floor:.2f}x)"
+        out.append(row)
         print(line)
     return out
+
+
+def bench_layout(repeats: int, block: int = 2000, depth: int = 20, seed: int = 0) -> dict:
+    """The descent of 64 stratified queries in the binary heap layout against a
+    cache-blocked layout of the same tree (issue 15 §3, decision FP4).
+
+    Blocked: each height-3 subtree's 7 child pairs (the two children of each of its 7
+    nodes, 14 values, the pairs the descent reads) are stored in one 128-byte block
+    (two cache lines that the adjacent-line prefetcher fetches together), blocks in
+    8-ary heap order, so a descent touches ceil(depth / 3) blocks instead of depth
+    lines. The same sums in another order: the leaves and remainders are bit-identical
+    (checked). Both descents then read 64 random rows of a 240 MB array, as the gather
+    does, so that the tree's cache state is a cycle's. Thread CPU µs per descent.
+    """
+    from numba import njit
+
+    from refcla.replay.sumtree import tree_descend, tree_rebuild
+
+    @njit
+    def to_blocked(sums, size, depth):
+        levels = (depth + 2) // 3
+        base = np.zeros(levels + 1, np.int64)
+        for lv in range(levels):
+            base[lv + 1] = base[lv] + (1 << (3 * lv))
+        blocked = np.zeros(base[levels] * 16)
+        for i in range(1, size):
+            d, x = 0, i
+            while x > 1:
+                x >>= 1
+                d += 1
+            lv = d // 3
+            e = d - 3 * lv
+            r = i >> e
+            b = base[lv] + (r - (1 << (3 * lv)))
+            loc = (1 << e) - 1 + (i - (r << e))
+            blocked[b * 16 + 2 * loc] = sums[2 * i]
+            blocked[b * 16 + 2 * loc + 1] = sums[2 * i + 1]
+        return blocked
+
+    @njit
+    def descend_blocked(blocked, depth, queries, out, blk, loc):
+        K = queries.shape[0]
+        for k in range(K):
+            out[k] = 1
+            blk[k] = 0
+            loc[k] = 0
+        for d in range(depth):
+            last = d % 3 == 2
+            for k in range(K):
+                j = blk[k] * 16 + 2 * loc[k]
+                left_mass = blocked[j]
+                q = queries[k]
+                right = (q >= left_mass) & (blocked[j + 1] > 0.0)
+                queries[k] = q - left_mass if right else q
+                out[k] = 2 * out[k] + right
+                if last:
+                    blk[k] = 8 * blk[k] + 1 + 2 * (loc[k] - 3) + right
+                    loc[k] = 0
+                else:
+                    loc[k] = 2 * loc[k] + 1 + right
+        return 0
+
+    @njit
+    def run(tree, blocked, size, depth, U, out, q, blk, loc, junk, rows):
+        K = U.shape[1]
+        total = tree[1]
+        s = 0.0
+        for i in range(U.shape[0]):
+            for k in range(K):
+                q[k] = (k + U[i, k]) * total / K
+            if blocked.shape[0]:
+                descend_blocked(blocked, depth, q, out, blk, loc)
+            else:
+                tree_descend(tree, size, q, out)
+            for k in range(K):
+                s += junk[rows[i, k]]
+        return s
+
+    rng = np.random.default_rng(seed)
+    size = 1 << depth
+    sums = np.zeros(2 * size)
+    sums[size:] = rng.random(size) ** 2 + 1e-3
+    tree_rebuild(sums, np.empty(0), size)
+    blocked = to_blocked(sums, size, depth)
+    U = rng.random((block, K))
+    junk = rng.random(3 * 10**7)
+    rows = rng.integers(0, junk.shape[0], size=(block, K))
+    q, out_h, out_b = np.empty(K), np.empty(K, np.int64), np.empty(K, np.int64)
+    blk, loc = np.empty(K, np.int64), np.empty(K, np.int64)
+    qh = (np.arange(K) + U[0]) * sums[1] / K
+    qb = qh.copy()
+    tree_descend(sums, size, qh, out_h)
+    descend_blocked(blocked, depth, qb, out_b, blk, loc)
+    same = bool(np.array_equal(out_h, out_b - size) and np.array_equal(qh, qb))
+    none = np.empty(0)
+    heap, blocked_t = [], []
+    for _ in range(repeats + 1):  # the first pair compiles and warms
+        for arr, times in ((none, heap), (blocked, blocked_t)):
+            t0 = time.thread_time()
+            run(sums, arr, size, depth, U, out_h, q, blk, loc, junk, rows)
+            times.append((time.thread_time() - t0) / block * 1e6)
+    heap, blocked_t = heap[1:], blocked_t[1:]
+    res = {
+        "leaves": size,
+        "bit_identical": same,
+        "heap_us": statistics.median(heap),
+        "blocked_us": statistics.median(blocked_t),
+        "heap_over_blocked_paired": statistics.median(
+            [h / b for h, b in zip(heap, blocked_t, strict=True)]
+        ),
+    }
+    print(
+        f"tree layout, 2^{depth} leaves: heap {res['heap_us']:.2f} us, blocked "
+        f"{res['blocked_us']:.2f} us per descent + gather-like reads "
+        f"(heap/blocked {res['heap_over_blocked_paired']:.2f}, bit-identical: {same})"
+    )
+    return res
 
 
 _STARTUP = r"""
@@ -301,9 +490,13 @@ b = buf.sample(64, rng, 0.4)
 t3 = time.perf_counter()
 buf.update_priorities(b.indices, np.ones(64))
 t4 = time.perf_counter()
+out = buf.sample_buffer(64)
+buf.sample_into(out, rng, 0.4)
+t5 = time.perf_counter()
 from refcla.replay import per as replay
 hit = int(bool(replay.replay_sample.stats.cache_hits))
-print(t1 - t0, t2 - t1, t3 - t2, t4 - t3, hit)
+hit = hit and int(bool(replay.replay_sample_into.stats.cache_hits))
+print(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, hit)
 """
 
 
@@ -321,13 +514,14 @@ def bench_startup(repeats: int) -> dict:
                     text=True,
                     check=True,
                 )
-                imp, first_add, first_sample, first_update, hit = res.stdout.split()
+                imp, first_add, first_sample, first_update, first_into, hit = res.stdout.split()
                 out[kind].append(
                     {
                         "import_s": float(imp),
                         "first_adds_s": float(first_add),
                         "first_sample_s": float(first_sample),
                         "first_update_s": float(first_update),
+                        "first_sample_into_s": float(first_into),
                         "sample_kernel_from_cache": hit == "1",
                     }
                 )
@@ -341,11 +535,13 @@ def bench_startup(repeats: int) -> dict:
 
 
 def _format_row(row: dict) -> str:
-    s = f"N = {row['N']:>8,d}   refcla {row['refcla_us']:7.2f} us"
+    s = f"N = {row['N']:>8,d}   sample() {row['refcla_us']:6.2f} us"
+    s += f"   sample_into() {row['fast_us']:6.2f} us"
     if "cpprb_us" in row:
-        s += f"   cpprb {row['cpprb_us']:7.2f} us   speed-up {row['speedup']:5.2f}x"
-        s += f"   (minima: {row['refcla_us_min']:.2f} / {row['cpprb_us_min']:.2f} us"
-        s += f" = {row['speedup_of_minima']:.2f}x)"
+        s += f"   cpprb {row['cpprb_us']:6.2f} us   speed-up {row['speedup']:4.2f}x"
+        s += f", fast {row['fast_speedup']:4.2f}x (paired {row['fast_speedup_paired']:4.2f}x,"
+        s += f" minima {row['fast_speedup_of_minima']:4.2f}x, CPU time"
+        s += f" {row['fast_speedup_cpu']:4.2f}x)"
     return s
 
 
@@ -363,6 +559,7 @@ def main() -> None:
     print("refcla breakdown (median us per call):")
     breakdown = bench_breakdown([sizes[0], sizes[-1]], repeats=repeats)
     floors = floor_against_target(breakdown, rows)
+    layout = None if args.quick else bench_layout(repeats=repeats)
     startup = None if args.no_startup else bench_startup(repeats=3)
     print("load average after: " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
     if startup:
@@ -372,6 +569,7 @@ def main() -> None:
                 f"{kind:>4} start: import {s['import_s']:.3f} s, first adds "
                 f"{s['first_adds_s']:.3f} s, first sample {s['first_sample_s']:.3f} s, "
                 f"first update {s['first_update_s']:.3f} s, "
+                f"first sample_into {s['first_sample_into_s']:.3f} s, "
                 f"sample kernel from cache: {s['sample_kernel_from_cache']}"
             )
     import numba
@@ -384,11 +582,13 @@ def main() -> None:
         "benchmark": "PER cycle: sample K=64 with IS weights and gather, update 64 priorities",
         "shape": {"obs": OBS_DIM, "act": ACT_DIM, "K": K},
         "statistic": "median (and minimum) over repeats of the mean time per cycle in a block "
-        "of 2000 cycles; refcla and cpprb blocks alternate",
+        "of 2000 cycles, wall-clock (*_us) and thread CPU time (*_cpu_us); blocks alternate "
+        "sample(), sample_into(), cpprb; the breakdown is thread CPU time",
         "repeats": repeats,
         "cycles": rows,
         "breakdown_us": breakdown,
         "floor_vs_5x_budget_us": floors,
+        "tree_layout": layout,
         "startup": startup,
         "versions": {
             "python": platform.python_version(),
