@@ -14,8 +14,9 @@ Declared capabilities: no injectable randomness (cpprb's C++ generator cannot be
 or fed draws); global-only IS normalisation; no ``priorities`` (cpprb exposes neither p
 nor the leaves); no ``probabilities``; FIFO replacement only; no ``sumtree`` (the trees
 are not exposed) and no ``beta_schedule`` (β is an argument of ``sample``).
-Waiting for the kit (``PENDING``): float32 trees and weights; p₁ = 1 + ε (the first
-stored priority is (1 + eps)^α).
+Waiting for the kit (``PENDING``): float32 trees and weights. p₁ = 1 + ε (the first
+stored priority is (1 + eps)^α) needs no declaration: the kit reports it as its
+convention ``p1``.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ DECLARED: dict[str, Any] = {
 }
 
 #: Declarations the kit has no key for yet (see ``_declare``).
-PENDING: dict[str, Any] = {"precision": "float32", "first_priority": "1+eps"}
+PENDING: dict[str, Any] = {"precision": "float32"}
 
 
 def peer_version() -> str:

@@ -15,7 +15,7 @@ Translations (API only; nothing in Tianshou is corrected):
   ``leaf_masses`` = ``weight[i]``, ``probabilities`` = ``weight[j] / weight.reduce()``.
 - ``replay_writes``: the same buffer; ``add`` returns the address it wrote; ``update`` is
   ``update_weight(indices, δ)``; ``leaf_masses`` = the leaves of the filled slots;
-  ``max_priority`` = ``_max_prio`` and ``write_pointer`` = ``_index`` (read only: the
+  ``max_priority`` = ``_max_prio`` and ``write_pointer`` = ``_insertion_idx`` (read only: the
   buffer has no public getter for either).
 
 Declared capabilities: i.i.d. sampling from NumPy's global generator (no injectable
@@ -183,5 +183,5 @@ class TianshouAdapter:
             "addresses": np.asarray(addresses, dtype=np.int64),
             "leaf_masses": np.asarray(buf.weight[np.arange(n)], dtype=np.float64),
             "max_priority": float(buf._max_prio),
-            "write_pointer": int(buf._index),
+            "write_pointer": int(buf._insertion_idx),
         }

@@ -27,7 +27,8 @@ Two modes: :class:`TorchrlAdapter` (``dtype=torch.float32``, TorchRL's default) 
 Declared capabilities: i.i.d. sampling from NumPy's global generator (no injectable
 randomness); global-only IS normalisation; no ``argmin``; no ``probabilities``; FIFO
 replacement only; no ``beta_schedule``.
-Waiting for the kit (``PENDING``): float32 trees (the default mode); p₁ = 1 + ε.
+Waiting for the kit (``waiting``): float32 trees (the default mode). p₁ = 1 + ε needs no
+declaration: the kit reports it as its convention ``p1``.
 """
 
 from __future__ import annotations
@@ -85,7 +86,7 @@ class TorchrlAdapter:
 
     float64 = False
     #: Declarations waiting for the kit (see ``_declare``).
-    waiting: dict[str, Any] = {"precision": "float32", "first_priority": "1+eps"}
+    waiting: dict[str, Any] = {"precision": "float32"}
 
     @property
     def capabilities(self) -> dict[str, Any]:
@@ -215,4 +216,4 @@ class TorchrlFloat64Adapter(TorchrlAdapter):
     """The same over float64 trees (``dtype=torch.float64``)."""
 
     float64 = True
-    waiting: dict[str, Any] = {"first_priority": "1+eps"}
+    waiting: dict[str, Any] = {}
