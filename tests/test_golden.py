@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 from refcla.golden.adapter import AdapterError, ExecClient, PythonClient, Skip, load_adapter
 from refcla.golden.build import library_versions
 from refcla.golden.format import (
+    SCHEMA_VERSION,
     GoldenFormatError,
     check_file,
     data_dir,
@@ -64,7 +65,7 @@ def test_shipped_file_is_well_formed_and_says_it_is_generated(path):
 
 def test_shipped_files_validate_with_jsonschema_too():
     jsonschema = pytest.importorskip("jsonschema")
-    golden = jsonschema.Draft202012Validator(load_schema("golden-v1.json"))
+    golden = jsonschema.Draft202012Validator(load_schema(SCHEMA_VERSION))
     for path in SHIPPED:
         errors = list(golden.iter_errors(_doc(path)))
         assert not errors, f"{path.name}: {errors[0].message}"
@@ -319,7 +320,7 @@ def test_a_missing_or_unlisted_file_fails(tmp_path):
 
 def test_an_unknown_schema_version_is_rejected():
     doc = _doc(data_dir() / "beta.json")
-    doc["schema"] = "golden-v2.json"
+    doc["schema"] = "golden-v3.json"
     with pytest.raises(GoldenFormatError, match="unknown schema version"):
         check_file(doc, "beta.json")
 
@@ -384,7 +385,7 @@ def test_encode_decode_round_trips_bit_for_bit(xs, ns):
         assert np.float64(back["s"]).tobytes() == np.float64(xs[0]).tobytes()
     assert back["nest"][0]["b"].tolist() == [True, False]
     assert dumps(encode(back)) == text
-    schema = load_schema("golden-v1.json")
+    schema = load_schema(SCHEMA_VERSION)
     assert not validate(json.loads(text)["f"], schema["$defs"]["array"], schema)
     assert validate(
         {"dtype": "float64", "shape": [1], "hex": ["1.0"], "dec": ["1"]},

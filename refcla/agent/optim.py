@@ -23,9 +23,15 @@ from refcla.agent.nn_kernels import (
     nn_adamax_step,
     nn_soft_update,
 )
-from refcla.checks import check_int, check_real
+from refcla.checks import check_choice, check_int, check_real
 
-__all__ = ["Adam", "Adamax", "Optimizer", "soft_update"]
+__all__ = ["ADAMAX_EPS_PLACEMENTS", "Adam", "Adamax", "Optimizer", "soft_update"]
+
+#: Where Adamax puts its ε (decision D10 and the ``adamax_eps`` convention, CV6):
+#: ``denominator`` m/(u + ε) (TensorFlow/Keras, refcla's default), ``inside_max``
+#: u = max(β₂u, |g| + ε), then m/u (PyTorch), or ``none``, m/u as in Kingma & Ba's Alg. 2,
+#: which has no ε (a coordinate with u = 0, whose gradients were all 0, does not move).
+ADAMAX_EPS_PLACEMENTS = ("denominator", "inside_max", "none")
 
 
 def soft_update(target: np.ndarray, source: np.ndarray, tau: float) -> None:
@@ -202,6 +208,41 @@ class Adamax(Optimizer):
     _state_names = ("m", "u")
     _name = "Adamax"
 
+    def __init__(
+        self,
+        size: int,
+        lr: float,
+        *,
+        beta1: float = 0.9,
+        beta2: float = 0.999,
+        eps: float = 1e-8,
+        weight_decay: float = 0.0,
+        decay_mask: np.ndarray | None = None,
+        dtype: type | np.dtype = np.float64,
+        eps_placement: str = "denominator",
+    ) -> None:
+        check_choice(eps_placement, "eps_placement", ADAMAX_EPS_PLACEMENTS)
+        super().__init__(
+            size,
+            lr,
+            beta1=beta1,
+            beta2=beta2,
+            eps=eps,
+            weight_decay=weight_decay,
+            decay_mask=decay_mask,
+            dtype=dtype,
+        )
+        self._eps_placement = eps_placement
+
+    @property
+    def eps_placement(self) -> str:
+        """Where ε goes: ``denominator`` (default), ``inside_max`` or ``none``."""
+        return self._eps_placement
+
+    @eps_placement.setter
+    def eps_placement(self, value: str) -> None:
+        self._eps_placement = check_choice(value, "eps_placement", ADAMAX_EPS_PLACEMENTS)
+
     @property
     def m(self) -> np.ndarray:
         """First moment :math:`m_t` (live)."""
@@ -220,6 +261,9 @@ class Adamax(Optimizer):
         c = self._c
         s = self._dtype.type
         lr_t = s(self.lr / (1.0 - self.beta1**self.t))
+        if self._eps_placement != "denominator":
+            self._alternative_step(params, grad, average, tau, lr_t)
+            return
         nn_adamax_step(
             params,
             grad,
@@ -238,6 +282,43 @@ class Adamax(Optimizer):
             average is not None,
             c["tiny"],
         )
+
+    def _alternative_step(
+        self,
+        params: np.ndarray,
+        grad: np.ndarray,
+        average: np.ndarray | None,
+        tau: float,
+        lr_t: np.floating,
+    ) -> None:
+        """The ``inside_max`` and ``none`` placements of ε, in NumPy (not a hot path).
+
+        The same element-wise arithmetic as the kernel, in the same order and dtype,
+        except where ε goes: ``inside_max`` u = max(β₂u, |g| + ε), θ −= lr_t·m/u;
+        ``none`` u = max(β₂u, |g|), θ −= lr_t·m/u where u > 0 (u = 0 only when every
+        gradient so far was 0, so m = 0 too and the coordinate stays put).
+        """
+        c = self._c
+        m, u = self._s1, self._s2
+        g = grad
+        if c["weight_decay"] != 0:
+            g = g + c["weight_decay"] * self._mask * params
+        mi = c["beta1"] * m + c["one_minus_beta1"] * g
+        mi[np.abs(mi) < c["tiny"]] = 0
+        a = np.abs(g)
+        if self._eps_placement == "inside_max":
+            a = a + c["eps"]
+        ui = np.maximum(c["beta2"] * u, a)
+        ui[ui < c["tiny"]] = 0
+        m[...] = mi
+        u[...] = ui
+        moving = ui > 0
+        step = np.zeros_like(params)
+        np.divide(lr_t * mi, ui, out=step, where=moving)
+        params -= step
+        if average is not None:
+            t = self._dtype.type
+            average[...] = t(tau) * params + t(1.0 - tau) * average
 
 
 class Adam(Optimizer):

@@ -5,4 +5,4 @@ verify`` checks the shipped manifest against it, so that editing the case files
 together with their manifest is caught (docs/decisions.md#GK4).
 """
 
-SHIPPED_MANIFEST_SHA256 = "5d83229dbd98616b05513f7e75de266c654c13ede7cfc3fd617bbc12cc277fee"
+SHIPPED_MANIFEST_SHA256 = "49aecca6a05bd348109a04d350d134cec60ef835d42b555c531ec9f74799336b"

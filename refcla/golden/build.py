@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from refcla.golden.conventions import case_conventions
 from refcla.golden.format import SCHEMA_VERSION, encode
 
 __all__ = ["CaseFile", "Group", "Draws", "GENERATED_BY", "library_versions"]
@@ -126,6 +127,10 @@ class Group:
     ) -> dict:
         """Add a test; ``expected`` defaults to the reference adapter's answer.
 
+        The test's ``conventions`` are found here: every open convention under one of
+        whose alternatives refcla's answer differs from ``expected`` beyond the case's
+        tolerance (``refcla.golden.conventions.case_conventions``).
+
         ``only`` keeps just those output keys in ``expected`` (to keep files small; the
         comparison ignores outputs a case does not list). Returns all the outputs (handy
         for building a later case from an earlier one).
@@ -139,11 +144,15 @@ class Group:
         if expected is None:
             expected = self.owner.reference(self.method, {**self.parameters, **inputs})
         kept = expected if only is None else {k: expected[k] for k in only}
+        conventions = case_conventions(
+            self.method, {**self.parameters, **inputs}, kept, float(atol), float(rtol)
+        )
         self.owner.tc_id += 1
         self.tests.append(
             {
                 "tcId": self.owner.tc_id,
                 "comment": comment,
+                "conventions": conventions,
                 "flags": list(flags),
                 "inputs": encode(inputs, self.owner.sidecar),
                 "expected": encode(kept, self.owner.sidecar),

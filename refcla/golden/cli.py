@@ -9,8 +9,9 @@ so building the ``refcla`` parser stays free of NumPy, Numba and MuJoCo.
 
 Exit codes: 0 all green (skips allowed); 1 a case failed, a golden file is bad
 (``GoldenFormatError``) or the adapter broke (``AdapterError``); 2 a usage error (a bad
-``--timeout``, ``--timeout`` without ``--exec``, ``generate --out`` that is not a folder or
-cannot be written, an unknown unit). Every failure is one line on stderr,
+``--timeout``, ``--timeout`` without ``--exec``, an unknown ``--convention`` name or value,
+``generate --out`` that is not a folder or cannot be written, an unknown unit). A case
+that differs only by a named convention is not a failure. Every failure is one line on stderr,
 ``refcla golden ACTION: FAILED: ErrorClass: message``, naming the file or argument.
 """
 
@@ -89,6 +90,12 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
     if args.timeout is not None and args.exec_cmd is None:
         return _fail("check", ValueError("--timeout applies to --exec only"), 2)
+    from refcla.golden.conventions import parse_conventions
+
+    try:
+        conventions = parse_conventions(args.convention or [])
+    except ValueError as exc:
+        return _fail("check", exc, 2)
     try:
         report = check_adapter(
             args.adapter,
@@ -97,6 +104,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
             _units(args.units),
             include_slow=args.slow,
             timeout=args.timeout,
+            conventions=conventions,
         )
     except (AdapterError, GoldenFormatError) as exc:
         return _fail("check", exc, 1)
@@ -161,6 +169,15 @@ def add_golden_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
         metavar="SECONDS",
         help="seconds the --exec command has for each response (default 60); after the "
         "first timeout it is killed and the remaining cases are reported as not run",
+    )
+    q.add_argument(
+        "--convention",
+        action="append",
+        default=None,
+        metavar="NAME=VALUE",
+        help="check against the cases as refcla computes them under this alternative of an "
+        "open convention (repeatable; names and values: docs/cross-check.md, Conventions), "
+        "e.g. max_priority=current",
     )
     common(q)
     q.set_defaults(func=_cmd_check)

@@ -4,8 +4,9 @@ A golden file is JSON, in the spirit of the Wycheproof test vectors: a header (t
 ``schema`` it follows, the ``algorithm`` and ``paper_ref`` it exercises, who generated
 it with which library versions, ``notes`` explaining every flag), then ``testGroups``,
 each naming the adapter ``method`` its tests call and the ``parameters`` they share,
-then ``tests`` with ``tcId``, ``comment``, ``flags``, ``inputs``, ``expected``, ``atol``
-and ``rtol``. ``docs/golden-format.md`` is the full description.
+then ``tests`` with ``tcId``, ``comment``, ``conventions`` (the open conventions its
+expected outputs depend on, ``refcla.golden.conventions``), ``flags``, ``inputs``,
+``expected``, ``atol`` and ``rtol``. ``docs/golden-format.md`` is the full description.
 
 Typed values
 ------------
@@ -62,11 +63,13 @@ __all__ = [
 ]
 
 #: The schema every case file names in its ``schema`` field (a file under ``schema/``).
-SCHEMA_VERSION = "golden-v1.json"
+#: Version 2 adds each test's ``conventions`` (decision CV1).
+SCHEMA_VERSION = "golden-v2.json"
 #: The schema of ``data/MANIFEST.json``.
 MANIFEST_SCHEMA = "manifest-v1.json"
-#: Schema versions this verifier understands; anything else is rejected.
-KNOWN_SCHEMAS = (SCHEMA_VERSION,)
+#: Schema versions this verifier understands; anything else is rejected. A version-1
+#: file is still read: its tests depend on no named convention.
+KNOWN_SCHEMAS = ("golden-v1.json", SCHEMA_VERSION)
 
 _DTYPES = ("float64", "int64", "bool")
 

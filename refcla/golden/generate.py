@@ -53,6 +53,7 @@ GENERATORS: dict[str, str] = {
     "classification_swap": "refcla.golden.cases.cla_cases:build_classification_swap",
     "worked_example": "refcla.golden.cases.cla_cases:build_worked_example",
     "lifetimes": "refcla.golden.cases.cla_cases:build_lifetimes",
+    "stream": "refcla.golden.cases.stream_cases:build_stream",
     "memory": "refcla.golden.cases.nn_cases:build_memory",
     "networks": "refcla.golden.cases.nn_cases:build_networks",
     "optimizers": "refcla.golden.cases.nn_cases:build_optimizers",

@@ -9,7 +9,7 @@ a client (a Python adapter or an ``--exec`` driver) and compares the answer with
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -61,11 +61,17 @@ class Case:
     rtol: float
     refcla_only: bool = False
     slow: bool = False
+    conventions: tuple[str, ...] = ()
 
 
 @dataclass
 class Result:
-    """The outcome of one case: ``pass``, ``fail``, ``error``, ``n/a`` or ``skip``.
+    """The outcome of one case: ``pass``, ``fail``, ``error``, ``convention``, ``n/a`` or
+    ``skip``.
+
+    ``convention``: the case fails as expected under the conventions checked, and passes
+    under another value of the case's own ``conventions`` (``passes_under``): the port
+    follows a documented alternative reading, which is not a failure (decision CV3).
 
     ``outputs`` holds a verdict per output (``steps.swaps`` for each key of a list of
     steps) when the case ran. A case passes when every applicable output passes, fails
@@ -79,6 +85,7 @@ class Result:
     detail: str = ""
     mismatch: Mismatch | None = None
     outputs: dict[str, OutputVerdict] = field(default_factory=dict)
+    passes_under: dict[str, str] = field(default_factory=dict)
 
 
 #: Statuses that count against a run.
@@ -93,6 +100,7 @@ class Report:
     results: list[Result] = field(default_factory=list)
     seconds: float = 0.0
     notes: list[str] = field(default_factory=list)
+    conventions: dict[str, str] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -101,7 +109,7 @@ class Report:
 
     def counts(self) -> dict[str, int]:
         """Number of cases per status."""
-        out = {"pass": 0, "fail": 0, "error": 0, "n/a": 0, "skip": 0}
+        out = {"pass": 0, "fail": 0, "error": 0, "convention": 0, "n/a": 0, "skip": 0}
         for r in self.results:
             out[r.status] += 1
         return out
@@ -122,16 +130,19 @@ class Report:
         return units
 
     def unit_status(self) -> dict[str, str]:
-        """``pass``, ``FAIL``, ``n/a`` or ``skip`` per unit.
+        """``pass``, ``FAIL``, ``convention``, ``n/a`` or ``skip`` per unit.
 
-        A unit fails when any case fails or errors, passes when at least one applicable
-        output passed and none failed, is ``n/a`` when nothing in it applies to the
-        adapter, and ``skip`` when none of its cases ran at all.
+        A unit fails when any case fails or errors, is ``convention`` when some case
+        differs only by a convention and none failed, passes when at least one
+        applicable output passed and none failed, is ``n/a`` when nothing in it applies
+        to the adapter, and ``skip`` when none of its cases ran at all.
         """
         out = {}
         for unit, rs in self.by_unit().items():
             if any(r.status in _BAD for r in rs):
                 out[unit] = "FAIL"
+            elif any(r.status == "convention" for r in rs):
+                out[unit] = "convention"
             elif any(r.status == "pass" for r in rs):
                 out[unit] = "pass"
             elif any(r.status == "n/a" for r in rs):
@@ -180,13 +191,15 @@ class Report:
                 note = _case_tag(first) + (
                     first.mismatch.describe() if first.mismatch else first.detail
                 )
-            elif status[unit] in ("skip", "n/a"):
+            elif status[unit] in ("skip", "n/a", "convention"):
                 note = next((r.detail for r in rs if r.status == status[unit]), "")
+                if status[unit] == "convention":
+                    note = _case_tag(next(r for r in rs if r.status == "convention")) + note
             rows.append(
                 (
                     unit,
                     status[unit],
-                    str(c["pass"]),
+                    str(c["pass"] + c["convention"]),
                     str(c["fail"] + c["error"]),
                     str(c["n/a"]),
                     str(c["skip"]),
@@ -222,6 +235,7 @@ class Report:
         lines.insert(1, "-" * (sum(widths) + 2 * n + 16))
         lines.append("")
         lines.append(self.summary_line())
+        lines.extend(f"convention: {line}" for line in self.convention_summary())
         lines.extend(f"note: {note}" for note in self.notes)
         return "\n".join(lines)
 
@@ -229,11 +243,28 @@ class Report:
         """``NAME: 35 passed, 0 failed, 4 n/a, 71 skipped (outputs: ...) in 0.1 s``."""
         c = self.counts()
         o = self.output_counts()
+        conv = f", {c['convention']} differ only by a convention" if c["convention"] else ""
         return (
             f"{self.adapter}: {c['pass']} passed, {c['fail'] + c['error']} failed, "
-            f"{c['n/a']} n/a, {c['skip']} skipped (outputs: {o['pass']} passed, "
+            f"{c['n/a']} n/a, {c['skip']} skipped{conv} (outputs: {o['pass']} passed, "
             f"{o['fail']} failed, {o['n/a']} n/a) in {self.seconds:.1f} s"
         )
+
+    def convention_summary(self) -> list[str]:
+        """One line per alternative setting the differing cases pass under, with the
+        units, the case count and the option that checks the port under it."""
+        groups: dict[tuple, list[Result]] = {}
+        for r in self.results:
+            if r.status == "convention":
+                groups.setdefault(tuple(sorted(r.passes_under.items())), []).append(r)
+        lines = []
+        for setting, rs in groups.items():
+            units = sorted({r.case.unit for r in rs})
+            opts = " ".join(f"--convention {k}={v}" for k, v in setting)
+            lines.append(
+                f"{len(rs)} case(s) of {', '.join(units)}: {rs[0].detail}; check with {opts}"
+            )
+        return lines
 
     def failures(self) -> list[Result]:
         """The failed and errored results."""
@@ -256,6 +287,8 @@ class Report:
                 for unit, outs in self.output_status().items()
             },
             "notes": list(self.notes),
+            "conventions": dict(self.conventions),
+            "convention_summary": self.convention_summary(),
             "cases": [
                 {
                     "file": r.case.file,
@@ -263,6 +296,8 @@ class Report:
                     "tcId": r.case.tc_id,
                     "flags": list(r.case.flags),
                     "status": r.status,
+                    "conventions": list(r.case.conventions),
+                    "passes_under": dict(r.passes_under),
                     "detail": r.mismatch.describe() if r.mismatch else r.detail,
                     "outputs": {
                         name: {"status": v.status, "detail": v.detail}
@@ -314,6 +349,7 @@ def load_cases(paths: Iterable[str | Path] | None = None) -> Iterator[Case]:
                     rtol=float(test["rtol"]),
                     refcla_only=bool(doc.get("refcla_only", False)),
                     slow=bool(doc.get("slow", False)),
+                    conventions=tuple(test.get("conventions", ())),
                 )
 
 
@@ -333,6 +369,7 @@ def run_cases(
     cases: Iterable[Case],
     include_slow: bool = False,
     include_refcla_only: bool = False,
+    conventions: Mapping[str, str] | None = None,
 ) -> Report:
     """Run every case through ``client`` and collect a :class:`Report`.
 
@@ -343,10 +380,17 @@ def run_cases(
     :class:`~refcla.golden.adapter.DriverStopped` (an ``--exec`` command that timed
     out, crashed or lost step), every later case that would have run is an error
     "not run: <cause> at <file> tcId <n>", without calling the client again.
+
+    ``conventions`` (``{name: value}``) checks the port under those alternatives: a case
+    that depends on one is compared with what refcla computes under it, on the fly
+    (decision CV2). A case that fails and passes under another value of one of its own
+    conventions is ``convention``, not ``fail`` (decision CV3).
     """
     from refcla.golden.capabilities import FULL
+    from refcla.golden.conventions import check_conventions
 
-    report = Report(adapter=client.name)
+    target = check_conventions(conventions)
+    report = Report(adapter=client.name, conventions=dict(conventions or {}))
     start = time.perf_counter()
     stopped = ""  # why the driver is gone, once it is: later cases are not run
     try:
@@ -388,16 +432,35 @@ def run_cases(
             report.results.append(Result(case, "error", f"{type(exc).__name__}: {exc}"))
             continue
         alpha = case.inputs.get("alpha")
-        verdicts = compare_outputs(
-            case.expected,
-            outputs,
-            case.atol,
-            case.rtol,
-            absent=caps.absent_outputs(case.method),
-            alpha=float(alpha) if isinstance(alpha, int | float) else None,
-        )
+
+        def judge(
+            expected: dict, outputs: Any = outputs, case: Case = case, alpha: Any = alpha
+        ) -> dict:
+            return compare_outputs(
+                expected,
+                outputs,
+                case.atol,
+                case.rtol,
+                absent=caps.absent_outputs(case.method),
+                alpha=float(alpha) if isinstance(alpha, int | float) else None,
+            )
+
+        asked = {n: target[n] for n in case.conventions}
+        verdicts = judge(_expected_for(case, asked))
         failed = [v for v in verdicts.values() if v.status == "fail"]
-        if failed:
+        other = _passing_alternative(case, asked, judge) if failed else None
+        if other is not None:
+            setting, alt_verdicts = other
+            report.results.append(
+                Result(
+                    case,
+                    "convention",
+                    _convention_detail(asked, setting),
+                    outputs=alt_verdicts,
+                    passes_under=setting,
+                )
+            )
+        elif failed:
             first = min(failed, key=causal_rank)
             report.results.append(Result(case, "fail", first.detail, first.mismatch, verdicts))
         elif any(v.status == "pass" for v in verdicts.values()):
@@ -406,6 +469,54 @@ def run_cases(
             report.results.append(Result(case, "n/a", "no output applies", outputs=verdicts))
     report.seconds = time.perf_counter() - start
     return report
+
+
+def _non_default(settings: Mapping[str, str]) -> dict[str, str]:
+    from refcla.golden.conventions import CONVENTIONS
+
+    return {n: v for n, v in settings.items() if v != CONVENTIONS[n].default}
+
+
+def _expected_for(case: Case, settings: Mapping[str, str]) -> dict:
+    """The case's expected outputs under ``settings`` (its own conventions only): the
+    shipped ones for refcla's values, else recomputed by refcla (decision CV2)."""
+    from refcla.golden.conventions import expected_under
+
+    changed = _non_default(settings)
+    if not changed:
+        return case.expected
+    return expected_under(case.method, case.inputs, changed, case.expected)
+
+
+def _passing_alternative(
+    case: Case, asked: Mapping[str, str], judge: Any
+) -> tuple[dict[str, str], dict] | None:
+    """The first other setting of the case's conventions (fewest changes first) under
+    which every applicable output passes, with its verdicts; None if there is none.
+    The setting returned holds the conventions whose value differs from ``asked``."""
+    from refcla.golden.conventions import alternative_settings
+
+    for setting in alternative_settings(case.conventions, asked):
+        verdicts = judge(_expected_for(case, setting))
+        statuses = [v.status for v in verdicts.values()]
+        if "pass" in statuses and "fail" not in statuses:
+            return {n: v for n, v in setting.items() if v != asked[n]}, verdicts
+    return None
+
+
+def _convention_detail(asked: Mapping[str, str], passes: Mapping[str, str]) -> str:
+    """``differs from refcla's convention max_priority (R4); passes under
+    max_priority=current`` (or from the convention asked for with ``--convention``)."""
+    from refcla.golden.conventions import CONVENTIONS, describe
+
+    parts = []
+    for name in sorted(passes):
+        conv = CONVENTIONS[name]
+        if asked[name] == conv.default:
+            parts.append(f"refcla's convention {name} ({conv.decision})")
+        else:
+            parts.append(f"the convention asked for, {name}={asked[name]}")
+    return f"differs from {' and '.join(parts)}; passes under {describe(passes)}"
 
 
 def _copy_inputs(x: Any) -> Any:

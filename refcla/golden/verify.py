@@ -161,16 +161,22 @@ def check_adapter(
     units: Iterable[str] | None = None,
     include_slow: bool = False,
     timeout: float | None = None,
+    conventions: dict[str, str] | None = None,
 ) -> Report:
     """Run every case through a foreign adapter (``MODULE:OBJECT``) or command (``--exec``).
 
     ``timeout`` is the seconds an ``--exec`` command has for each response (default
     :data:`~refcla.golden.adapter.DEFAULT_TIMEOUT`); after the first timeout or crash the
     command is stopped and the remaining cases are reported as not run (decision GK1).
+    ``conventions`` (``{name: value}``) checks the port under those alternative readings
+    (``refcla.golden.conventions``; an unknown name or value is a ``ValueError`` before
+    anything runs).
     """
     from refcla.golden.adapter import open_client
+    from refcla.golden.conventions import check_conventions
 
+    check_conventions(conventions)
     files = case_files(folder, units)
     cases = list(load_cases(files))
     with open_client(adapter, exec_cmd, timeout=timeout) as client:
-        return run_cases(client, cases, include_slow=include_slow)
+        return run_cases(client, cases, include_slow=include_slow, conventions=conventions)

@@ -134,6 +134,9 @@ class ClassifiedReplay(ClaCheckpoint, PrioritizedReplay):
         Eq. (9) ``> 0``, φ in (0, 1] (the fraction of the buffer evaluated at each
         segmentation) and f in [0, 1] (the frozen region holds ``floor(N f + 0.5)``
         addresses; paper: 1/5). ``C=`` is the 0.1 name of ``tanh_c`` (deprecated).
+    frozen_rounding:
+        ``"half_up"`` (default, decision C2) or ``"floor"``: F = ``floor(N f)``, the
+        alternative reading of N/5 (133 instead of 134 at N = 669; decision CV4).
 
     Counters (``counters``) follow Table I: ``segmentation_inferences`` and
     ``sorted_elements`` (φN per segmentation), ``listed_elements`` (N per
@@ -156,6 +159,7 @@ class ClassifiedReplay(ClaCheckpoint, PrioritizedReplay):
         weight_norm: str = _DEFAULTS.weight_norm,
         track_lifetimes: bool = True,
         *,
+        frozen_rounding: str = _DEFAULTS.frozen_rounding,
         C: float | None = None,  # noqa: N803 (the 0.1 keyword)
     ) -> None:
         if C is not None:
@@ -169,6 +173,7 @@ class ClassifiedReplay(ClaCheckpoint, PrioritizedReplay):
             tanh_c=tanh_c,
             phi=phi,
             frozen_fraction=frozen_fraction,
+            frozen_rounding=frozen_rounding,
         )
         self._init_storage(capacity, obs_dim, act_dim, config, dtype, "fifo", track_lifetimes)
         self._init_cla()
@@ -202,7 +207,7 @@ class ClassifiedReplay(ClaCheckpoint, PrioritizedReplay):
         self._phi = float(cfg.phi)
         self._f = float(cfg.frozen_fraction)
         self._n = n_fresh(N, self._phi)
-        self._frozen = n_frozen(N, self._f)
+        self._frozen = n_frozen(N, self._f, cfg.frozen_rounding)
         self._rank_segment = segment_ranks(self._n, S, self._C)
         # Segmentation state (Alg. 2): LB_s, L_s, the lists (CSR) and S_Ptr_s.
         self._segmented = False
@@ -409,7 +414,8 @@ class ClassifiedReplay(ClaCheckpoint, PrioritizedReplay):
 
     @property
     def n_frozen(self) -> int:
-        """F = floor(N f + 0.5), the length of the frozen region."""
+        """F = floor(N f + 0.5) (``floor(N f)`` with ``frozen_rounding="floor"``), the
+        length of the frozen region."""
         return self._frozen
 
     @property

@@ -14,7 +14,14 @@ import math
 
 from refcla.checks import check_choice, check_int, check_real
 
-__all__ = ["ReplayConfig", "DEFAULT_C", "WEIGHT_NORMS", "n_fresh", "n_frozen"]
+__all__ = [
+    "ReplayConfig",
+    "DEFAULT_C",
+    "WEIGHT_NORMS",
+    "FROZEN_ROUNDINGS",
+    "n_fresh",
+    "n_frozen",
+]
 
 #: Eq. (9)'s C when none is given: for C >= 1, F is concave and the segment sizes grow
 #: with s (decision C11).
@@ -23,6 +30,11 @@ DEFAULT_C = 1.0
 #: IS weight normalisations: by the mini-batch maximum (the paper's reading of Schaul et
 #: al.) or by the global maximum through the min tree.
 WEIGHT_NORMS = ("batch", "global")
+
+#: How N·f becomes the frozen length F: ``half_up`` (F = floor(N f + 0.5), decision C2:
+#: 134 at N = 669, f = 0.2) or ``floor`` (F = floor(N f), integer division: 133), the
+#: alternative reading the cross-check kit names ``frozen_rounding`` (decision CV4).
+FROZEN_ROUNDINGS = ("half_up", "floor")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,6 +59,8 @@ class ReplayConfig:
     """Fraction φ of the buffer re-evaluated at each segmentation, in (0, 1]."""
     frozen_fraction: float = 0.2
     """Frozen region length as a fraction f of N (Alg. 3), in [0, 1]."""
+    frozen_rounding: str = "half_up"
+    """How N·f is rounded to the frozen length F: ``half_up`` (C2) or ``floor``."""
 
     def __post_init__(self) -> None:
         check_real(self.alpha, "alpha", 0.0)
@@ -58,6 +72,7 @@ class ReplayConfig:
         check_real(self.tanh_c, "tanh_c", 0.0, low_open=True)
         check_real(self.phi, "phi", 0.0, 1.0, low_open=True)
         check_real(self.frozen_fraction, "frozen_fraction", 0.0, 1.0)
+        check_choice(self.frozen_rounding, "frozen_rounding", FROZEN_ROUNDINGS)
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
@@ -70,6 +85,14 @@ def n_fresh(capacity: int, phi: float) -> int:
     return max(1, int(math.floor(phi * capacity + 0.5)))
 
 
-def n_frozen(capacity: int, frozen_fraction: float) -> int:
-    """Length of the frozen region: ``F = floor(N f + 0.5)`` addresses (Alg. 3)."""
+def n_frozen(capacity: int, frozen_fraction: float, rounding: str = "half_up") -> int:
+    """Length of the frozen region: ``F = floor(N f + 0.5)`` addresses (Alg. 3).
+
+    ``rounding="floor"`` gives ``F = floor(N f)`` instead (the ``frozen_rounding``
+    alternative: 133 rather than 134 at N = 669, f = 0.2). Any other value is a
+    ``ValueError``.
+    """
+    check_choice(rounding, "frozen_rounding", FROZEN_ROUNDINGS)
+    if rounding == "floor":
+        return int(math.floor(capacity * frozen_fraction))
     return int(math.floor(capacity * frozen_fraction + 0.5))

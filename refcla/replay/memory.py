@@ -87,31 +87,45 @@ def record_words(obs_dim: int, act_dim: int) -> int:
     return 2 * check_int(obs_dim, "obs_dim", 1) + check_int(act_dim, "act_dim", 1) + 1
 
 
-def extra_words(capacity: int, n_segments: int) -> dict[str, float]:
+def _check_boundaries(boundaries: object) -> bool:
+    if not isinstance(boundaries, bool):
+        raise TypeError(f"boundaries must be a bool, got {type(boundaries).__name__}")
+    return boundaries
+
+
+def extra_words(capacity: int, n_segments: int, boundaries: bool = True) -> dict[str, float]:
     """Eq. (10): the CLA overhead N_Extra in words, by part.
 
     ``pointers`` = S·⌈log2 N⌉/64, ``lists`` = N, ``boundaries`` = S, and ``total``.
+    ``boundaries=False`` leaves out the S lower boundaries (``boundaries`` = 0): the
+    other reading of the garbled Eq. (10), which gives 133,820 B, also ≈ 134 KB, for
+    IDP at N = 669 (the ``eq10`` convention of the cross-check kit, decision CV5).
     """
     N = check_int(capacity, "capacity", 1)
     S = check_int(n_segments, "n_segments", 1)
+    with_lb = _check_boundaries(boundaries)
     bits = (N - 1).bit_length()  # ceil(log2 N), exact for every N >= 1
     pointers = S * bits / 64
+    lb = float(S) if with_lb else 0.0
     return {
         "pointers": pointers,
         "lists": float(N),
-        "boundaries": float(S),
-        "total": pointers + N + S,
+        "boundaries": lb,
+        "total": pointers + N + (S if with_lb else 0),
     }
 
 
-def equal_memory_capacity(task: str, capacity: int, n_segments: int = _DEFAULTS.n_segments) -> int:
+def equal_memory_capacity(
+    task: str, capacity: int, n_segments: int = _DEFAULTS.n_segments, boundaries: bool = True
+) -> int:
     """Table I: the PER capacity M whose memory equals PER + CLA at capacity N.
 
-    M = (N·W + N_Extra) / W rounded to the nearest record (halves up).
+    M = (N·W + N_Extra) / W rounded to the nearest record (halves up); ``boundaries``
+    as for :func:`extra_words`.
     """
     obs_dim, act_dim = _check_task(task)
     W = record_words(obs_dim, act_dim)
-    total = capacity * W + extra_words(capacity, n_segments)["total"]
+    total = capacity * W + extra_words(capacity, n_segments, boundaries)["total"]
     return int(math.floor(total / W + 0.5))
 
 
@@ -185,6 +199,7 @@ def memory_report(
     n_segments: int = _DEFAULTS.n_segments,
     phi: float = _DEFAULTS.phi,
     dtype: object = "float64",
+    boundaries: bool = True,
 ) -> dict:
     """Eq. (10) and Table I for one buffer, and the bytes refcla allocates for it.
 
@@ -204,6 +219,10 @@ def memory_report(
     dtype:
         Storage dtype of the buffer whose real ``nbytes`` is reported: ``np.float64``
         or ``np.float32`` (or their names).
+    boundaries:
+        Count the S lower boundaries in N_Extra (default, decision C16); ``False`` is
+        the reading of Eq. (10) without them (:func:`extra_words`). The allocated bytes
+        do not depend on it.
 
     Returns
     -------
@@ -220,9 +239,10 @@ def memory_report(
     S = check_int(n_segments, "n_segments", 1)
     phi = ReplayConfig(phi=phi).phi  # the one φ check
     W = record_words(obs_dim, act_dim)
+    with_lb = _check_boundaries(boundaries)
     cla = scheme == "per+cla"
     if cla:
-        extra = extra_words(N, S)
+        extra = extra_words(N, S, with_lb)
     else:
         extra = {"pointers": 0.0, "lists": 0.0, "boundaries": 0.0, "total": 0.0}
     records_words = N * W

@@ -11,9 +11,12 @@ address to write, so the frozen region is ``κ, κ+1, …, κ+F−1 (mod N)``.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
+
+from refcla.golden import conventions as _conventions
 
 __all__ = ["RefclaAdapter"]
 
@@ -55,8 +58,74 @@ def _swap_batch(
     return int(classification_swap(addrs, td, *args)[0])
 
 
+def _exact_td(p: float, epsilon: float) -> float:
+    """A δ >= 0 with ``δ + ε == p`` exactly in float64 (so an update stores exactly p)."""
+    if p == epsilon:
+        return 0.0
+    td = p - epsilon
+    for _ in range(8):
+        total = td + epsilon
+        if total == p:
+            return td
+        td = math.nextafter(td, math.inf if total < p else -math.inf)
+    raise ValueError(f"no TD error gives the priority {p!r} with epsilon {epsilon!r}")
+
+
+class _NewPriorities:
+    """The priority a new transition gets under the ``max_priority`` and ``p1`` conventions.
+
+    refcla's buffers implement the defaults (historical maximum from 1, decision R4);
+    for the alternatives the adapter sets the new slot's priority afterwards through the
+    buffer's public ``update_priorities_no_swap`` with a δ for which δ + ε is exactly
+    the wanted p (a small reference model of the alternative, decision CV2).
+    """
+
+    def __init__(self, conventions: dict[str, str], epsilon: float) -> None:
+        self.current = conventions["max_priority"] == "current"
+        self.first = 1.0 + epsilon if conventions["p1"] == "1+eps" else 1.0
+        self.default = not self.current and conventions["p1"] == "1"
+        self.epsilon = epsilon
+        self.historical = self.first
+
+    def updated(self, td_errors: np.ndarray) -> None:
+        """Every value of an update counts for the historical maximum (R4)."""
+        if td_errors.size:
+            p = float(np.max(np.abs(td_errors) + self.epsilon))
+            self.historical = max(self.historical, p)
+
+    def next_priority(self, buf: Any) -> float:
+        """What the next add must store, read before the write."""
+        if not self.current:
+            return self.historical
+        stored = buf.priorities()
+        return float(stored.max()) if stored.size else self.first
+
+    def add(self, buf: Any, add: Any) -> int:
+        """``add()`` on ``buf`` and, for an alternative, the new slot's priority set."""
+        if self.default:
+            return add()
+        p = self.next_priority(buf)
+        addr = add()
+        if float(buf.priorities()[addr]) != p:
+            buf.update_priorities_no_swap(
+                np.array([addr], dtype=np.int64), np.array([_exact_td(p, self.epsilon)])
+            )
+        return addr
+
+
 class RefclaAdapter:
-    """Adapter over refcla's own modules (it must pass every golden case)."""
+    """Adapter over refcla's own modules (it must pass every golden case).
+
+    ``conventions`` (``{name: value}``, see ``refcla.golden.conventions``) selects an
+    alternative reading of an open convention; refcla's own by default. The kit builds
+    the cases of ``refcla golden check --convention`` with it.
+    """
+
+    #: refcla's conventions; a subclass that does not call ``__init__`` keeps them.
+    conventions: dict[str, str] = _conventions.defaults()
+
+    def __init__(self, conventions: dict[str, str] | None = None) -> None:
+        self.conventions = _conventions.check_conventions(conventions)
 
     # ------------------------------------------------------------------ sum tree
     def sumtree(
@@ -187,20 +256,172 @@ class RefclaAdapter:
             track_lifetimes=False,
         )
         zero = np.zeros(1)
+        new = _NewPriorities(self.conventions, float(epsilon))
         written = []
         for op in ops:
             if op["op"] == "add":
-                written.append(buf.add(zero, zero, 0.0, zero, False))
+                written.append(new.add(buf, lambda: buf.add(zero, zero, 0.0, zero, False)))
             elif op["op"] == "update":
-                buf.update_priorities(_i64(op["indices"]), _f64(op["td_errors"]))
+                td = _f64(op["td_errors"])
+                buf.update_priorities(_i64(op["indices"]), td)
+                new.updated(td)
             else:
                 raise ValueError(f"unknown op {op['op']!r}")
         return {
             "addresses": np.array(written, dtype=np.int64),
             "priorities": buf.priorities(),
-            "max_priority": buf.max_priority,
+            "max_priority": buf.max_priority if new.default else new.next_priority(buf),
             "write_pointer": buf.write_pointer,
         }
+
+    # ------------------------------------------------------------------ streams
+    def replay_stream(
+        self,
+        scheme: str,
+        capacity: int,
+        alpha: float,
+        epsilon: float,
+        weight_norm: str,
+        beta_start: float,
+        beta_increment: float,
+        beta_end: float,
+        learn_start: int,
+        uniforms: Any,
+        td_errors: Any,
+        n_segments: int = 1,
+        C: float = 1.0,  # noqa: N803
+        phi: float = 1.0,
+        frozen_fraction: float = 0.0,
+        segment_td_abs: Any = None,
+    ) -> dict:
+        """Drive one replay object through add / (segment) / sample / update steps.
+
+        Step t = 0..T-1 (T = ``learn_start + len(uniforms)``): add the transition with
+        label t (obs = [t]); for ``per+cla``, after the write to address N - 1 run Alg. 2
+        with the |δ| of the n most recent transitions from the next row of
+        ``segment_td_abs``; from step ``learn_start`` on, mini-batch b = t -
+        learn_start: β_b = min(end, start + increment·b), a stratified sample from
+        ``uniforms[b]``, then ``update_priorities`` with ``td_errors[b]`` (for
+        ``per+cla`` followed by Alg. 3).
+
+        Returns ``write_addresses`` (T), and per mini-batch ``beta``, ``indices``,
+        ``weights``, ``priorities`` (p of every address after the update, 0 while
+        empty); for ``per+cla`` also ``segmented_at`` (the steps Alg. 2 ran),
+        ``lower_bounds``, ``lengths`` and ``lists`` of each segmentation, ``swaps``
+        (rows [b, addr_i, addr_cla] in order), ``s_ptr`` and ``contents`` (the label at
+        each address) after each mini-batch.
+        """
+        from refcla.replay.beta import BetaSchedule
+        from refcla.replay.cla import ClassifiedReplay
+        from refcla.replay.per import PrioritizedReplay
+
+        N = int(capacity)
+        U = np.asarray(uniforms, dtype=np.float64)
+        D = np.asarray(td_errors, dtype=np.float64)
+        cla = scheme == "per+cla"
+        if scheme == "per":
+            buf: Any = PrioritizedReplay(
+                N,
+                1,
+                1,
+                alpha=float(alpha),
+                epsilon=float(epsilon),
+                weight_norm=weight_norm,
+                track_lifetimes=False,
+            )
+        elif cla:
+            buf = ClassifiedReplay(
+                N,
+                1,
+                1,
+                alpha=float(alpha),
+                epsilon=float(epsilon),
+                n_segments=int(n_segments),
+                tanh_c=float(C),
+                phi=float(phi),
+                frozen_fraction=float(frozen_fraction),
+                weight_norm=weight_norm,
+                track_lifetimes=False,
+                frozen_rounding=self.conventions["frozen_rounding"],
+            )
+            seg_rows = np.asarray(segment_td_abs, dtype=np.float64)
+        else:
+            raise ValueError(f"scheme must be 'per' or 'per+cla', got {scheme!r}")
+        schedule = BetaSchedule(float(beta_start), float(beta_increment), float(beta_end))
+        new = _NewPriorities(self.conventions, float(epsilon))
+        zero = np.zeros(1)
+        K = U.shape[1]
+        out: dict[str, list] = {k: [] for k in ("write_addresses", "beta", "indices", "weights")}
+        out.update({k: [] for k in ("priorities", "s_ptr", "contents", "swaps")})
+        segs: dict[str, list] = {
+            k: [] for k in ("segmented_at", "lower_bounds", "lengths", "lists")
+        }
+        for t in range(int(learn_start) + U.shape[0]):
+            label = np.array([float(t)])
+            addr = new.add(buf, lambda label=label: buf.add(label, zero, 0.0, zero, False))
+            out["write_addresses"].append(addr)
+            if cla and buf.segmentation_due:
+                row = seg_rows[len(segs["segmented_at"])]
+                buf.segment(lambda *_batch, row=row: row)
+                segs["segmented_at"].append(t)
+                segs["lower_bounds"].append(np.array(buf.lower_bounds))
+                segs["lengths"].append(np.array(buf.lengths))
+                segs["lists"].append(np.array(buf.flat_lists))
+            b = t - int(learn_start)
+            if b < 0:
+                continue
+            beta = self._stream_beta(schedule, b, K)
+            batch = buf.sample_from_uniforms(np.ascontiguousarray(U[b]), beta)
+            td = self._stream_td(np.ascontiguousarray(D[b]))
+            self._stream_update(buf, batch.indices, td)
+            new.updated(td)
+            p = np.zeros(N)
+            p[: buf.size] = buf.priorities()
+            out["beta"].append(beta)
+            out["indices"].append(np.asarray(batch.indices, dtype=np.int64))
+            out["weights"].append(np.asarray(batch.weights, dtype=np.float64))
+            out["priorities"].append(p)
+            if cla:
+                last = buf.last_batch() if buf.segmented else {"swap_a": [], "swap_b": []}
+                for a, c in zip(last["swap_a"], last["swap_b"], strict=True):
+                    out["swaps"].append([b, int(a), int(c)])
+                out["s_ptr"].append(np.array(buf.s_ptr))
+                labels = np.full(N, -1, dtype=np.int64)
+                labels[: buf.size] = buf.get(np.arange(buf.size)).obs[:, 0].astype(np.int64)
+                out["contents"].append(labels)
+        result = {
+            "write_addresses": np.array(out["write_addresses"], dtype=np.int64),
+            "beta": np.array(out["beta"], dtype=np.float64),
+            "indices": np.array(out["indices"], dtype=np.int64).reshape(-1, K),
+            "weights": np.array(out["weights"], dtype=np.float64).reshape(-1, K),
+            "priorities": np.array(out["priorities"], dtype=np.float64).reshape(-1, N),
+        }
+        if cla:
+            S = int(n_segments)
+            result.update(
+                {
+                    "segmented_at": np.array(segs["segmented_at"], dtype=np.int64),
+                    "lower_bounds": np.array(segs["lower_bounds"]).reshape(-1, S),
+                    "lengths": np.array(segs["lengths"], dtype=np.int64).reshape(-1, S),
+                    "lists": np.array(segs["lists"], dtype=np.int64).reshape(-1, N),
+                    "swaps": np.array(out["swaps"], dtype=np.int64).reshape(-1, 3),
+                    "s_ptr": np.array(out["s_ptr"], dtype=np.int64).reshape(-1, S),
+                    "contents": np.array(out["contents"], dtype=np.int64).reshape(-1, N),
+                }
+            )
+        return result
+
+    def _stream_beta(self, schedule: Any, batch: int, batch_size: int) -> float:
+        """β of mini-batch ``batch`` (a mutant advances it per sampled transition)."""
+        return float(schedule.value(batch))
+
+    def _stream_td(self, td_errors: np.ndarray) -> np.ndarray:
+        """The TD errors handed to the buffer (a mutant squares them)."""
+        return td_errors
+
+    def _stream_update(self, buf: Any, indices: np.ndarray, td: np.ndarray) -> None:
+        """Alg. 1 l. 16–17 on the buffer (a mutant loses the pointers between batches)."""
+        buf.update_priorities(indices, td)
 
     # ------------------------------------------------------------------ CLA
     def segment_table(self, n: int, n_segments: int, C: float) -> dict:  # noqa: N803
@@ -281,7 +502,6 @@ class RefclaAdapter:
         ``s_ptr`` and ``contents_after``.
         """
         from refcla.replay import cla_kernels as k
-        from refcla.replay.config import n_frozen
 
         N = int(capacity)
         lower_bounds = _f64(lower_bounds)
@@ -291,7 +511,7 @@ class RefclaAdapter:
         starts[1:] = np.cumsum(lengths)[:-1]
         ptr = _i64(s_ptr).copy()
         cont = _i64(contents).copy()
-        frozen = n_frozen(N, float(frozen_fraction))
+        frozen = self._frozen_length(N, float(frozen_fraction))
         occupant = np.full(N, -1, dtype=np.int64)
         records = []
         for step in steps:
@@ -324,6 +544,12 @@ class RefclaAdapter:
     def _kappa(self, step: dict) -> int:
         """κ the kernel is given (the broken adapter shifts it)."""
         return int(step["kappa"])
+
+    def _frozen_length(self, capacity: int, frozen_fraction: float) -> int:
+        """F under the ``frozen_rounding`` convention (C2: half up)."""
+        from refcla.replay.config import n_frozen
+
+        return n_frozen(capacity, frozen_fraction, self.conventions["frozen_rounding"])
 
     # ------------------------------------------------------------------ lifetimes
     def lifetimes(self, capacity: int, ops: list) -> dict:
@@ -383,6 +609,7 @@ class RefclaAdapter:
             capacity=int(capacity),
             n_segments=int(n_segments),
             phi=float(phi),
+            boundaries=self.conventions["eq10"] == "with_boundaries",
         )["paper"]
         extra = rep["extra_words"]
         table = rep["table_I"]
@@ -494,6 +721,8 @@ class RefclaAdapter:
             weight_decay=float(weight_decay),
             decay_mask=_f64(decay_mask),
         )
+        if kind == "adamax":
+            opt.eps_placement = self.conventions["adamax_eps"]
         rows = []
         for g in np.asarray(grads, dtype=np.float64):
             opt.step(theta, np.ascontiguousarray(g))
@@ -557,6 +786,9 @@ class RefclaAdapter:
             critic_target=_f64(params["critic_target"]),
             config=agent_config,
         )
+        if agent_config.optimizer == "adamax":
+            for opt in (agent.actor_optimizer, agent.critic_optimizer):
+                opt.eps_placement = self.conventions["adamax_eps"]
 
         class _B:
             obs = np.asarray(batch["obs"], dtype=np.float64)
@@ -584,7 +816,8 @@ class RefclaAdapter:
         """
         from refcla import envs
 
-        env = envs.load(task, seed=0, flat_observation=True)
+        paid = self.conventions["terminal_reward"] == "1"
+        env = envs.load(task, seed=0, flat_observation=True, terminal_reward=paid)
         ts = env.reset_from_draws(_f64(qpos_draws), _f64(qvel_draws))
         first = np.array(envs.flat_obs(ts))
         obs, rew, disc = [], [], []

@@ -203,7 +203,8 @@ _SWAP_NOTES = {
     "Stream": "Several mini-batches in a row; kappa advances by one write between them.",
     "FrozenNone": "f = 0: no frozen region, the pointer never skips.",
     "FrozenAll": "f = 1: the whole buffer is frozen; nothing is ever swapped (plain PER).",
-    "FrozenRounding": "N f is not an integer: F = floor(N f + 0.5).",
+    "FrozenRounding": "N f is not an integer: F = floor(N f + 0.5) (decision C2; integer "
+    "division, floor(N f), is the frozen_rounding convention).",
     "FrozenWraps": "The frozen region wraps past address N - 1.",
     "BelowLowestBound": "|delta| below LB_0 classifies into segment 0.",
     "OnBoundary": "|delta| equal to LB_s classifies into s (intervals are [LB_s, LB_{s+1})).",

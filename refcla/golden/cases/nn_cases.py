@@ -31,7 +31,8 @@ def build_memory() -> CaseFile:
         description=(
             "Words of 8 bytes, 1 KB = 1000 B. A record is 2 obs_dim + act_dim + 1 words "
             "(s, a, r, s' without a done flag). N_Extra = S ceil(log2 N) / 64 + N + S for "
-            "per+cla (the reading of the garbled Eq. (10) that gives the paper's 134 KB), 0 "
+            "per+cla (refcla's reading of the garbled Eq. (10), decision C16; leaving out the "
+            "boundary term S, the eq10 convention, gives 133,820 B, also about 134 KB), 0 "
             "for the other schemes. Table I: memory N + N_Extra / W transitions, (1 + phi) N "
             "inferences and phi N sorted elements per N steps."
         ),
@@ -201,15 +202,19 @@ def build_optimizers() -> CaseFile:
         description=(
             "Steps t = 1, 2, ... from zero moments with the given gradients (plus "
             "weight_decay * decay_mask * theta). Adamax (Kingma & Ba 2015, Alg. 2): "
-            "m = b1 m + (1-b1) g, u = max(b2 u, |g|), theta -= lr/(1-b1^t) * m/(u + eps). Adam "
+            "m = b1 m + (1-b1) g, u = max(b2 u, |g|), theta -= lr/(1-b1^t) * m/(u + eps), eps "
+            "in the denominator as TensorFlow/Keras (the adamax_eps convention: PyTorch takes "
+            "u = max(b2 u, |g| + eps), Kingma & Ba have no eps); second is that u. Adam "
             "(Alg. 1): theta -= (lr/(1-b1^t)) m / (sqrt(v)/sqrt(1-b2^t) + eps). Element-wise "
             "arithmetic: rtol 1e-12."
         ),
         notes={
             "Adamax": "The paper's optimiser.",
             "Adam": "The common alternative.",
-            "EpsInDenominator": "A coordinate whose gradient is always 0 stays put: eps is "
-            "added to u (TensorFlow/Keras), not folded into max(b2 u, |g| + eps) (PyTorch).",
+            "ZeroGradient": "A coordinate whose gradient is always 0: m = 0, so it stays put "
+            "under every placement of eps, and a port that divides m by u without eps must "
+            "not produce 0/0 there; its u stays 0 with eps in the denominator, and is eps "
+            "when eps goes inside the max (PyTorch), which only second shows.",
             "BiasCorrection": "Several steps: the bias correction 1 - b1^t changes each step.",
             "WeightDecay": "Coupled L2 decay on the masked coordinates (the weights).",
         },
@@ -222,7 +227,7 @@ def build_optimizers() -> CaseFile:
         grads[:, 2] = 0.0
         g.add(
             f"three {kind} steps, coordinate 2 never has a gradient",
-            [flag, "EpsInDenominator", "BiasCorrection"],
+            [flag, "ZeroGradient", "BiasCorrection"],
             {"weight_decay": 0.0, "decay_mask": np.ones(6), "params": d.normals(6), "grads": grads},
             rtol=1e-12,
         )

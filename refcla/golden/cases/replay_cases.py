@@ -475,10 +475,12 @@ def build_replacement() -> CaseFile:
             "then overwrites the slot of smallest p^alpha, the lowest address on ties."
         ),
         notes={
-            "FirstPriorityOne": "The first transition gets p = 1 (Alg. 1 l. 3).",
+            "FirstPriorityOne": "The first transition gets p = 1 (Alg. 1 l. 3); 1 + eps is the "
+            "p1 convention.",
             "NewItemMaxPriority": "New transitions get the running maximum priority, not 1.",
             "HistoricalMax": "The maximum runs over every priority ever assigned and never "
-            "decreases, even when the maximal slot is lowered or overwritten.",
+            "decreases, even when the maximal slot is lowered or overwritten (R4; the largest "
+            "priority stored now is the max_priority convention).",
             "RepeatedIndexUpdate": "One update lists a slot twice: the last value sets it, and "
             "every value counts for the maximum.",
             "Wraparound": "FIFO writes wrap from N - 1 to 0.",
