@@ -70,6 +70,25 @@ With ``replacement="smallest"`` a full buffer writes the new transition at
 
 found with the min tree (``SumTree.argmin``).
 
+Two ways to sample
+------------------
+``sample(K, rng, β)`` (and ``sample_from_uniforms``) returns a fresh ``Batch``: it never
+aliases another one. The fast path, which ``Trainer`` uses, writes into a caller-owned
+``SampleBuffer`` instead (``refcla.replay.fast``):
+
+.. code-block:: python
+
+    out = buf.sample_buffer(K)            # once
+    batch = buf.sample_into(out, rng, β)  # per step: out.batch, overwritten next call
+
+It takes the same draws (``rng.random(out=out.uniforms)``, equal to ``rng.random(K)``,
+leaving the generator in the same state) and runs the same arithmetic through a packed
+kernel with 9 arguments instead of 19, so its batch is bit-identical to ``sample``'s;
+``sample_into_from_uniforms(out, β)`` reads the uniforms the caller wrote into
+``out.uniforms``. To pack the arguments, the storage ``obs``, ``next_obs``, ``act`` and
+``rew`` are views of one block ``_records`` and the two trees views of
+``SumTree.nodes``; ``update_priorities`` takes the packed kernel (7 arguments) too.
+
 The kernels are in ``refcla.replay.per_kernels``; this module validates at the edge.
 """
 
