@@ -148,17 +148,37 @@ def bench_cycles(sizes: list[int], repeats: int, block: int, seed: int = 0) -> l
             buf.update_priorities(s["indexes"], td)
 
         tds = np.abs(rng.normal(size=(block, K)))
+        # The floor, in the same alternation: the compiled cycle (both kernels from a
+        # Numba loop over the block) plus the block's Generator draws into the buffer.
+        compiled, args = _compiled_cycles(), _compiled_cycle_args(ours, out, rng, block, tds)
+        draw_rng = np.random.default_rng(seed + 2)
+
+        def block_compiled(_tds, compiled=compiled, args=args):
+            compiled(*args)
+
+        def block_draws(_tds, g=draw_rng, u=out.uniforms):
+            for _ in range(block):
+                g.random(out=u)
+
         cycle_ours(tds[0])  # compile / warm up
         cycle_fast(tds[0])
+        block_compiled(tds)
         if have_cpprb:
             cycle_cpprb(tds[0])
-        t_ours, t_fast, t_cpprb = [], [], []
+        t_ours, t_fast, t_cpprb, t_floor = [], [], [], []
         for _ in range(repeats):
             t_ours.append(_time_block(cycle_ours, tds))
             t_fast.append(_time_block(cycle_fast, tds))
             if have_cpprb:
                 t_cpprb.append(_time_block(cycle_cpprb, tds))
+            c = _time_block(block_compiled, tds[:1])  # one call runs the whole block
+            d = _time_block(block_draws, tds[:1])
+            t_floor.append(((c[0] + d[0]) / block, (c[1] + d[1]) / block))
         row = {"N": n, **_stats("refcla", t_ours), **_stats("fast", t_fast)}
+        row.update(_stats("floor", t_floor))
+        row["fast_over_floor_paired"] = statistics.median(
+            [f[1] / fl[1] for f, fl in zip(t_fast, t_floor, strict=True)]
+        )
         if have_cpprb:
             row.update(_stats("cpprb", t_cpprb))
             row["speedup"] = row["cpprb_us"] / row["refcla_us"]
@@ -169,6 +189,8 @@ def bench_cycles(sizes: list[int], repeats: int, block: int, seed: int = 0) -> l
             # Per repeat the blocks ran back to back: the median of the paired ratios.
             paired = [c[0] / f[0] for c, f in zip(t_cpprb, t_fast, strict=True)]
             row["fast_speedup_paired"] = statistics.median(paired)
+            paired = [c[1] / fl[1] for c, fl in zip(t_cpprb, t_floor, strict=True)]
+            row["floor_speedup_cpu_paired"] = statistics.median(paired)
         rows.append(row)
         print(_format_row(row), flush=True)
     return rows
@@ -223,6 +245,15 @@ def _compiled_cycles():
     return cycles
 
 
+def _compiled_cycle_args(buf, sb, rng, block: int, tds: np.ndarray) -> tuple:
+    """The arguments of :func:`_compiled_cycles` for ``buf`` and its ``SampleBuffer``."""
+    nodes, meta, records, done = buf._fast_store
+    _, _, p, params = buf._fast_update
+    uniforms = rng.random((block, K))
+    head = (nodes, meta, records, done, p, params, buf.size, uniforms, BETA)
+    return (*head, sb._work, sb._out, sb._idx, sb._done, tds)
+
+
 def _parts(buf, g, uniforms, batches, tds):
     """The pieces of one cycle, each a function that runs them over the whole block."""
     from refcla.replay.per_kernels import replay_sample, replay_sample_into, replay_update_into
@@ -236,7 +267,7 @@ def _parts(buf, g, uniforms, batches, tds):
     fast_store, fast_update = buf._fast_store, buf._fast_update
     sb = buf.sample_buffer(K)
     packed_out = (sb._out, sb._idx, sb._done)
-    cycle_args = (*fast_update[:1], *fast_store[1:], *fast_update[2:], buf.size, uniforms, BETA)
+    cycle_args = (*fast_store, *fast_update[2:], buf.size, uniforms, BETA)
     cycle_args += (sb._work, *packed_out, tds)
     row_obs, row_act = np.full(OBS_DIM, 0.25), np.full(ACT_DIM, -0.5)
     block = uniforms.shape[0]
@@ -542,6 +573,9 @@ def _format_row(row: dict) -> str:
         s += f", fast {row['fast_speedup']:4.2f}x (paired {row['fast_speedup_paired']:4.2f}x,"
         s += f" minima {row['fast_speedup_of_minima']:4.2f}x, CPU time"
         s += f" {row['fast_speedup_cpu']:4.2f}x)"
+        s += f"\n{'':15s}floor {row['floor_cpu_us']:6.2f} us CPU"
+        s += f" (best possible {row['floor_speedup_cpu_paired']:4.2f}x),"
+        s += f" fast path / floor {row['fast_over_floor_paired']:4.2f}"
     return s
 
 
