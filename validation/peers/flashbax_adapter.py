@@ -51,9 +51,9 @@ PENDING: dict[str, Any] = {"precision": "float32"}
 
 def peer_version() -> str:
     """The installed flashbax version."""
-    import flashbax
+    from importlib.metadata import version
 
-    return str(getattr(flashbax, "__version__", "unknown"))
+    return version("flashbax")
 
 
 class FlashbaxAdapter:

@@ -98,7 +98,7 @@ KNOWN_BUGS: tuple[dict[str, Any], ...] = (
         "bug": "a query that reaches the total (a float32 uniform rounded to 1.0) returns a "
         "padding index with P = 0",
         "reproduce": "sum_tree.sample(state, query_value=1.0) on capacity 3 (depth 2)  # 3",
-        "where": {"unit": "sumtree", "tcId": 2, "output": "indices"},
+        "where": {"unit": "sumtree", "tcId": 3, "output": "indices"},
     },
 )
 
@@ -243,17 +243,23 @@ def run_one(name: str) -> dict[str, Any]:
     result["refcla_version"] = version("refcla")
     result["status"] = "run"
     result["golden"] = _golden(python, peer, {**adapter.waiting})
-    result["conformance"] = _conformance(python, peer)
+    if os.environ.get("REFCLA_PEERS_NO_CONFORMANCE") == "1":
+        result["conformance"] = {"summary": "not run (--no-conformance)", "properties": {}}
+    else:
+        result["conformance"] = _conformance(python, peer)
     result["statistical"] = _statistical(python, peer)
     return result
 
 
-def _run_in(python: str, name: str) -> dict[str, Any]:
+def _run_in(python: str, name: str, no_conformance: bool = False) -> dict[str, Any]:
+    env = _env()
+    if no_conformance:
+        env["REFCLA_PEERS_NO_CONFORMANCE"] = "1"
     proc = subprocess.run(
         [python, "-m", "validation.peers.report", "--one", name],
         capture_output=True,
         text=True,
-        env=_env(),
+        env=env,
         cwd=ROOT,
     )
     try:
@@ -381,7 +387,9 @@ def render(results: list[dict[str, Any]]) -> str:
         lines.append("")
         if golden.get("error"):
             lines += [f"kit error: `{golden['error']}`", ""]
-        pend = r.get("pending") or {}
+        pend = dict(r.get("pending") or {})
+        if "--precision" in golden.get("command", ""):
+            pend.pop("precision", None)  # taken by the command line instead
         if pend:
             lines += [
                 "Declared by the adapter but not yet expressible to the kit (so the failures"
@@ -501,6 +509,12 @@ def main(argv: list[str] | None = None) -> int:
         metavar="PEER=PATH",
         help="the interpreter whose environment has PEER installed (default: this one)",
     )
+    ap.add_argument(
+        "--no-conformance",
+        default="",
+        metavar="PEERS",
+        help="comma-separated peers whose conformance run is left out (recorded as not run)",
+    )
     ap.add_argument("--one", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.one:
@@ -514,7 +528,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.from_results:
         RESULTS.mkdir(parents=True, exist_ok=True)
         for name in names:
-            res = _run_in(interpreters.get(name, sys.executable), name)
+            skip = name in args.no_conformance.split(",")
+            res = _run_in(interpreters.get(name, sys.executable), name, skip)
             (RESULTS / f"{name}.json").write_text(json.dumps(res, indent=1, sort_keys=True) + "\n")
             print(f"{name}: {res.get('status')}", file=sys.stderr)
     results = []

@@ -77,7 +77,10 @@ def unavailable() -> str | None:
     try:
         from torchrl._torchrl import SumSegmentTreeFp32  # noqa: F401
     except Exception as exc:  # the extension is absent or was built for another torch
-        return f"{type(exc).__name__}: {str(exc).splitlines()[0][:160]}"
+        import re
+
+        text = re.sub(r"\S*/site-packages/", "", str(exc).splitlines()[0])  # no machine paths
+        return f"{type(exc).__name__}: {text[:160]}"
     return None
 
 
