@@ -363,27 +363,29 @@ def floor_against_target(breakdown: list[dict], cycles: list[dict], target: floa
     floor = compiled cycle (the sample and update kernels run back to back from a Numba
     loop, in the cache state of a real cycle) + the Generator draw into the caller's
     buffer (``rng.random(out=)``): the compiled work itself and the draws the API takes as
-    input; the fast path allocates nothing. budget = cpprb / 5 (thread CPU time of the
-    cycle benchmark, the same clock as the breakdown). ``fast`` is the fast path's cycle.
+    input; the fast path allocates nothing. The breakdown gives its two parts; the figures
+    against cpprb are those of the cycle benchmark, where the floor was timed in the same
+    alternation as the cycles (thread CPU time): budget = cpprb / 5, best possible =
+    cpprb / floor, and the fast path over the floor (paired medians).
     """
     by_n = {row["N"]: row for row in cycles}
     out = []
     for part in breakdown:
-        work = part["compiled cycle"]
-        floor = work + part["rng.random(out=)"]
-        row = {"N": part["N"], "compiled_work_us": work, "floor_us": floor}
+        work, draw = part["compiled cycle"], part["rng.random(out=)"]
+        row = {"N": part["N"], "compiled_work_us": work, "draw_us": draw}
+        line = f"N = {part['N']:>8,d}   floor = compiled work {work:.2f} + draw {draw:.2f} us"
         cyc = by_n.get(part["N"], {})
-        line = f"N = {part['N']:>8,d}   compiled work {work:.2f} us, floor {floor:.2f} us"
-        if "fast_cpu_us" in cyc:
+        if "cpprb_cpu_us" in cyc:
+            row["floor_cpu_us"] = cyc["floor_cpu_us"]
             row["fast_cpu_us"] = cyc["fast_cpu_us"]
-            row["fast_over_floor"] = cyc["fast_cpu_us"] / floor
-            line += f", fast path {cyc['fast_cpu_us']:.2f} us ({cyc['fast_cpu_us'] / floor:.2f}x)"
-        cpprb = cyc.get("cpprb_cpu_us")
-        if cpprb is not None:
-            row["budget_us"] = cpprb / target
-            row["best_possible_speedup"] = cpprb / floor
-            line += f", {target:g}x budget {cpprb / target:.2f} us"
-            line += f" (best possible {cpprb / floor:.2f}x)"
+            row["budget_us"] = cyc["cpprb_cpu_us"] / target
+            row["best_possible_speedup"] = cyc["floor_speedup_cpu_paired"]
+            row["fast_over_floor"] = cyc["fast_over_floor_paired"]
+            line += (
+                f"; in the cycle run: floor {cyc['floor_cpu_us']:.2f}, fast path "
+                f"{cyc['fast_cpu_us']:.2f}, {target:g}x budget {row['budget_us']:.2f} us "
+                f"(best possible {row['best_possible_speedup']:.2f}x)"
+            )
         out.append(row)
         print(line)
     return out
