@@ -227,3 +227,19 @@ def test_stream_mutants_are_flagged(name):
             r.case.tc_id for r in report.results if r.case.unit == "stream" and r.status == "pass"
         }
         assert passed == {1, 2}
+
+
+@pytest.mark.parametrize(
+    ("name", "causes"),
+    [("PointerResetAdapter", ("s_ptr", "swaps")), ("BetaPerTransitionAdapter", ("beta",))],
+)
+def test_a_stream_failure_names_its_cause_first(name, causes):
+    """The first difference of a stream case is the earliest step, causes before effects:
+    a reset pointer shows as a wrong swap partner or pointer, not as the priorities or
+    segment lengths it later moves; a β advanced per transition shows as β."""
+    report = check_adapter(adapter=B + name, units=["stream"])
+    failed = [r for r in report.results if r.status == "fail"]
+    assert failed
+    for r in failed:
+        assert r.mismatch is not None, r.detail
+        assert r.mismatch.path.split("[")[0] in causes, r.detail

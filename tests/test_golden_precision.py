@@ -359,3 +359,33 @@ def test_flag_hints_only_on_the_failing_output_they_name():
     assert "measure zero" not in v["total"].detail
     v = compare_outputs(exp, got, 0.0, 0.0)
     assert "measure zero" not in v["indices"].detail
+
+
+def test_the_command_line_checks_a_float32_port_under_the_float32_profile(capsys):
+    """``refcla golden check --precision float32`` reaches the profile (and times units)."""
+    import json
+
+    from refcla.cli import main
+
+    adapter = f"{__name__}:Float32Port"
+    units = "sumtree,sampling,beta"
+    assert main(["golden", "check", "--adapter", adapter, "--units", units, "--json"]) == 1
+    as64 = json.loads(capsys.readouterr().out)
+    code = main(
+        [
+            "golden",
+            "check",
+            "--adapter",
+            adapter,
+            "--units",
+            units,
+            "--json",
+            "--precision",
+            "float32",
+        ]
+    )
+    as32 = json.loads(capsys.readouterr().out)
+    assert code == 0 and as32["ok"] and not as64["ok"]
+    assert as32["counts"]["n/a"] > as64["counts"]["n/a"]  # e.g. the mass 1e-300
+    assert set(as32["unit_seconds"]) == set(units.split(","))
+    assert all(t > 0 for t in as32["unit_seconds"].values())

@@ -82,6 +82,21 @@ METHODS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
         ("capacity", "alpha", "epsilon", "td_errors", "uniforms", "beta", "weight_norm"),
         ("priorities", "indices", "probabilities", "weights"),
     ),
+    "sample_indices": (
+        "sampling",
+        (
+            "capacity",
+            "alpha",
+            "epsilon",
+            "td_errors",
+            "beta",
+            "weight_norm",
+            "batch_size",
+            "n_batches",
+            "seed",
+        ),
+        ("indices", "weights"),
+    ),
     "beta_schedule": ("beta", ("start", "increment", "end", "n_batches"), ("beta",)),
     "replay_writes": (
         "replacement",

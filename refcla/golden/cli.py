@@ -105,6 +105,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
             include_slow=args.slow,
             timeout=args.timeout,
             conventions=conventions,
+            precision=args.precision,
         )
     except (AdapterError, GoldenFormatError) as exc:
         return _fail("check", exc, 1)
@@ -179,9 +180,30 @@ def add_golden_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
         "open convention (repeatable; names and values: docs/cross-check.md, Conventions), "
         "e.g. max_priority=current",
     )
+    q.add_argument(
+        "--precision",
+        choices=("float64", "float32"),
+        default="float64",
+        help="compare as a port computing in this precision: float32 takes tolerances "
+        "from float32 rounding (docs/cross-check.md, section 3a)",
+    )
     common(q)
     q.set_defaults(func=_cmd_check)
+
+    from refcla.golden.statistical import add_arguments
+
+    q = sub.add_parser(
+        "stat", help="statistical check of a sampler that draws its own randomness (chi-squared)"
+    )
+    add_arguments(q)
+    q.set_defaults(func=_cmd_stat)
     return p
+
+
+def _cmd_stat(args: argparse.Namespace) -> int:
+    from refcla.golden.statistical import run_from_args
+
+    return run_from_args(args)
 
 
 class _Tally:

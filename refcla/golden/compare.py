@@ -38,6 +38,7 @@ __all__ = [
     "compare",
     "compare_outputs",
     "causal_rank",
+    "stream_rank",
     "output_rank",
 ]
 
@@ -478,6 +479,29 @@ def _compare_steps(
     return None
 
 
+#: Causal order of the outputs of the stream unit (``replay_stream``) within one step:
+#: the write, then the segmentation Alg. 2 built, then what the mini-batch drew, then
+#: the swaps and pointers, then the priorities and contents they moved.
+_STREAM_ORDER = (
+    "write_addresses",
+    "segmented_at",
+    "lower_bounds",
+    "lengths",
+    "lists",
+    "beta",
+    "indices",
+    "weights",
+    "swaps",
+    "s_ptr",
+    "priorities",
+    "contents",
+)
+#: Stream outputs indexed by mini-batch b (step ``learn_start + b``).
+_PER_BATCH = ("beta", "indices", "weights", "priorities", "s_ptr", "contents")
+#: Stream outputs indexed by segmentation e (step ``segmented_at[e]``).
+_PER_SEGMENTATION = ("segmented_at", "lower_bounds", "lengths", "lists")
+
+
 def causal_rank(v: OutputVerdict) -> tuple[int, int]:
     """Earliest step first, then the output order: the case's first difference."""
     path = v.mismatch.path if v.mismatch else ""
@@ -486,6 +510,34 @@ def causal_rank(v: OutputVerdict) -> tuple[int, int]:
         head = path.split("[", 1)[1].split("]", 1)[0]
         step = int(head) if head.isdigit() else 0
     return (step, 0)
+
+
+def stream_rank(v: OutputVerdict, expected: dict, learn_start: int) -> tuple[int, int]:
+    """The step of a stream case's difference, then :data:`_STREAM_ORDER` within it.
+
+    Each output's first index is mapped to the step it belongs to: write t is step t,
+    mini-batch b is step ``learn_start + b``, segmentation e is step
+    ``expected["segmented_at"][e]`` and swap row r is the step of its mini-batch
+    (``expected["swaps"][r][0]``). A difference without an index (a shape) comes last.
+    """
+    path = v.mismatch.path if v.mismatch else ""
+    name, _, rest = path.partition("[")
+    order = _STREAM_ORDER.index(name) if name in _STREAM_ORDER else len(_STREAM_ORDER)
+    head = rest.split("]", 1)[0].split(",", 1)[0].strip()
+    if not head.isdigit():
+        return (2**62, order)
+    i = int(head)
+    step = i
+    try:
+        if name in _PER_BATCH:
+            step = learn_start + i
+        elif name in _PER_SEGMENTATION:
+            step = int(np.asarray(expected["segmented_at"]).reshape(-1)[i])
+        elif name == "swaps":
+            step = learn_start + int(np.asarray(expected["swaps"])[i, 0])
+    except (KeyError, IndexError, TypeError, ValueError):
+        step = 2**62
+    return (step, order)
 
 
 def output_rank(name: str) -> tuple[tuple[int, str], tuple[int, str]]:

@@ -118,16 +118,18 @@ class Profile:
         outputs: Any,
         absent: Mapping[str, str] | None = None,
         alpha: float | None = None,
+        expected: dict | None = None,
     ) -> dict[str, OutputVerdict]:
         """Compare a port's outputs with the case under this profile, output by output.
 
         ``absent`` holds the outputs n/a by the adapter's capabilities; the profile's own
         n/a outputs, tolerances and element masks are added, and the case's flags give
-        their hints (:data:`~refcla.golden.compare.FLAG_HINTS`).
+        their hints (:data:`~refcla.golden.compare.FLAG_HINTS`). ``expected`` replaces
+        the case's expectations (the same case computed under another convention).
         """
         plan = self.plan(case)
         return compare_outputs(
-            case.expected,
+            case.expected if expected is None else expected,
             outputs,
             case.atol,
             case.rtol,

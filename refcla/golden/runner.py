@@ -27,6 +27,7 @@ from refcla.golden.compare import (
     compare,
     compare_outputs,
     output_rank,
+    stream_rank,
 )
 from refcla.golden.format import GoldenFormatError, check_file, data_dir, decode, read_json
 
@@ -86,6 +87,8 @@ class Result:
     mismatch: Mismatch | None = None
     outputs: dict[str, OutputVerdict] = field(default_factory=dict)
     passes_under: dict[str, str] = field(default_factory=dict)
+    seconds: float = 0.0
+    """Wall time of the case: the adapter call and the comparison (0 when not run)."""
 
 
 #: Statuses that count against a run.
@@ -121,6 +124,10 @@ class Report:
             for v in r.outputs.values():
                 out[v.status] += 1
         return out
+
+    def unit_seconds(self) -> dict[str, float]:
+        """Wall time per unit (adapter calls and comparisons), units in first-seen order."""
+        return {unit: sum(r.seconds for r in rs) for unit, rs in self.by_unit().items()}
 
     def by_unit(self) -> dict[str, list[Result]]:
         """Results per unit, units in first-seen order."""
@@ -179,10 +186,11 @@ class Report:
         A failing output shows its first difference (tcId, flags, path, expected,
         actual, tolerance); an n/a output or unit shows why.
         """
-        head = ("unit / output", "status", "pass", "fail", "n/a", "skip", "first difference")
+        head = ("unit / output", "status", "pass", "fail", "n/a", "skip", "s", "first difference")
         rows = [head]
         status = self.unit_status()
         per_output = self.output_status()
+        seconds = self.unit_seconds()
         for unit, rs in self.by_unit().items():
             c = {s: sum(1 for r in rs if r.status == s) for s in self.counts()}
             first = next((r for r in rs if r.status in _BAD), None)
@@ -203,6 +211,7 @@ class Report:
                     str(c["fail"] + c["error"]),
                     str(c["n/a"]),
                     str(c["skip"]),
+                    f"{seconds[unit]:.2f}",
                     note,
                 )
             )
@@ -222,6 +231,7 @@ class Report:
                             str(o["pass"]),
                             str(o["fail"]),
                             str(o["n/a"]),
+                            "",
                             "",
                             note,
                         )
@@ -279,6 +289,7 @@ class Report:
             "counts": self.counts(),
             "output_counts": self.output_counts(),
             "units": self.unit_status(),
+            "unit_seconds": self.unit_seconds(),
             "outputs": {
                 unit: {
                     name: {k: o[k] for k in ("status", "pass", "fail", "n/a")}
@@ -370,6 +381,7 @@ def run_cases(
     include_slow: bool = False,
     include_refcla_only: bool = False,
     conventions: Mapping[str, str] | None = None,
+    precision: str = "float64",
 ) -> Report:
     """Run every case through ``client`` and collect a :class:`Report`.
 
@@ -385,12 +397,21 @@ def run_cases(
     that depends on one is compared with what refcla computes under it, on the fly
     (decision CV2). A case that fails and passes under another value of one of its own
     conventions is ``convention``, not ``fail`` (decision CV3).
+
+    ``precision`` (``float64`` or ``float32``) is the comparison profile of
+    :mod:`refcla.golden.precision`: a port computing in float32 is compared with
+    tolerances from float32 rounding, and cases it cannot reproduce are ``n/a`` with the
+    reason (decisions PS1–PS5). Each result records its wall time (``Result.seconds``).
     """
     from refcla.golden.capabilities import FULL
     from refcla.golden.conventions import check_conventions
+    from refcla.golden.precision import profile
 
     target = check_conventions(conventions)
+    prof = profile(precision)
     report = Report(adapter=client.name, conventions=dict(conventions or {}))
+    if prof.note():
+        report.notes.append(prof.note())
     start = time.perf_counter()
     stopped = ""  # why the driver is gone, once it is: later cases are not run
     try:
@@ -409,13 +430,14 @@ def run_cases(
         if case.slow and not include_slow:
             report.results.append(Result(case, "skip", "slow case: run with --slow"))
             continue
-        why = caps.case_reason(case.method, case.inputs)
+        why = caps.case_reason(case.method, case.inputs) or prof.case_reason(case)
         if why:
             report.results.append(Result(case, "n/a", why))
             continue
         if stopped:
             report.results.append(Result(case, "error", stopped))
             continue
+        t_case = time.perf_counter()
         try:
             outputs = client.call(case.method, _copy_inputs(case.inputs))
         except Skip as exc:
@@ -436,13 +458,12 @@ def run_cases(
         def judge(
             expected: dict, outputs: Any = outputs, case: Case = case, alpha: Any = alpha
         ) -> dict:
-            return compare_outputs(
-                expected,
+            return prof.verdicts(
+                case,
                 outputs,
-                case.atol,
-                case.rtol,
                 absent=caps.absent_outputs(case.method),
                 alpha=float(alpha) if isinstance(alpha, int | float) else None,
+                expected=expected,
             )
 
         asked = {n: target[n] for n in case.conventions}
@@ -461,12 +482,18 @@ def run_cases(
                 )
             )
         elif failed:
-            first = min(failed, key=causal_rank)
+            if case.method == "replay_stream":
+                start_at = int(case.inputs.get("learn_start", 0))
+                expected = _expected_for(case, asked)
+                first = min(failed, key=lambda v: stream_rank(v, expected, start_at))
+            else:
+                first = min(failed, key=causal_rank)
             report.results.append(Result(case, "fail", first.detail, first.mismatch, verdicts))
         elif any(v.status == "pass" for v in verdicts.values()):
             report.results.append(Result(case, "pass", outputs=verdicts))
         else:
             report.results.append(Result(case, "n/a", "no output applies", outputs=verdicts))
+        report.results[-1].seconds = time.perf_counter() - t_case
     report.seconds = time.perf_counter() - start
     return report
 

@@ -162,6 +162,7 @@ def check_adapter(
     include_slow: bool = False,
     timeout: float | None = None,
     conventions: dict[str, str] | None = None,
+    precision: str = "float64",
 ) -> Report:
     """Run every case through a foreign adapter (``MODULE:OBJECT``) or command (``--exec``).
 
@@ -170,7 +171,8 @@ def check_adapter(
     command is stopped and the remaining cases are reported as not run (decision GK1).
     ``conventions`` (``{name: value}``) checks the port under those alternative readings
     (``refcla.golden.conventions``; an unknown name or value is a ``ValueError`` before
-    anything runs).
+    anything runs). ``precision`` is the comparison profile (``float64`` or ``float32``,
+    :mod:`refcla.golden.precision`).
     """
     from refcla.golden.adapter import open_client
     from refcla.golden.conventions import check_conventions
@@ -179,4 +181,10 @@ def check_adapter(
     files = case_files(folder, units)
     cases = list(load_cases(files))
     with open_client(adapter, exec_cmd, timeout=timeout) as client:
-        return run_cases(client, cases, include_slow=include_slow, conventions=conventions)
+        return run_cases(
+            client,
+            cases,
+            include_slow=include_slow,
+            conventions=conventions,
+            precision=precision,
+        )

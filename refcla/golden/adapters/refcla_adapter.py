@@ -189,6 +189,26 @@ class RefclaAdapter:
         buf.update_priorities(np.arange(td.size, dtype=np.int64), td)
         return buf
 
+    def sample_indices(
+        self,
+        capacity: int,
+        alpha: float,
+        epsilon: float,
+        td_errors: Any,
+        beta: float,
+        weight_norm: str,
+        batch_size: int,
+        n_batches: int,
+        seed: int,
+    ) -> dict:
+        """Statistical mode (``refcla golden stat``): ``n_batches`` mini-batches drawn by
+        refcla's stratified sampler from ``numpy.random.default_rng(seed)``."""
+        from refcla.golden.statistical import RefclaSampler
+
+        return RefclaSampler().sample_indices(
+            capacity, alpha, epsilon, td_errors, beta, weight_norm, batch_size, n_batches, seed
+        )
+
     def stratified_sample(
         self,
         capacity: int,
