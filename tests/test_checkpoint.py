@@ -446,3 +446,21 @@ def test_lifetime_noise_and_beta_state_dicts():
         BetaSchedule(beta0=0.5).load_state_dict(s)
     with pytest.raises(ValueError, match="n_batches"):
         BetaSchedule().load_state_dict({**s, "n_batches": True})
+
+
+def test_cla_state_records_a_non_default_frozen_rounding():
+    """A floor-rounded buffer's state loads only into a floor-rounded buffer (CV4)."""
+    floor = _filled("per+cla", frozen_rounding="floor")
+    state = floor.state_dict()
+    assert state["config"]["frozen_rounding"] == "floor"
+    with pytest.raises(ValueError, match="frozen_rounding"):
+        make_replay("per+cla", 32, 3, 2).load_state_dict(state)
+    with pytest.raises(ValueError, match="frozen_rounding"):
+        make_replay("per+cla", 32, 3, 2, frozen_rounding="floor").load_state_dict(
+            _filled("per+cla").state_dict()
+        )
+    again = make_replay("per+cla", 32, 3, 2, frozen_rounding="floor")
+    again.load_state_dict(state)
+    _assert_same_tree(state, again.state_dict())
+    # The default says nothing, so states written before the option existed still load.
+    assert "frozen_rounding" not in _filled("per+cla").state_dict()["config"]

@@ -27,17 +27,24 @@ class ClaCheckpoint:
     """``state_dict`` / ``load_state_dict`` of a ``ClassifiedReplay``."""
 
     def _cla_config(self) -> dict[str, object]:
-        return {
+        config: dict[str, object] = {
             "n_segments": self._S,
             "C": self._C,
             "phi": self._phi,
             "frozen_fraction": self._f,
         }
+        # Recorded only when it is not the default, so that the checkpoints written
+        # before the option existed (all half-up) still load into a default buffer,
+        # and a floor-rounded state loads into a floor-rounded buffer only.
+        if self.config.frozen_rounding != "half_up":
+            config["frozen_rounding"] = self.config.frozen_rounding
+        return config
 
     def state_dict(self) -> dict[str, object]:
         """Everything needed to continue bit for bit, as plain JSON values and NumPy arrays.
 
-        ``format``, ``class``, ``config`` (S, C, φ, f), ``per`` (the
+        ``format``, ``class``, ``config`` (S, C, φ, f, and ``frozen_rounding`` when it is
+        not ``half_up``), ``per`` (the
         ``PrioritizedReplay.state_dict`` of the PER part), the segmentation of Alg. 2
         (``segmented``, ``due``, ``lb``, ``lengths``, ``starts``, ``list_addr``,
         ``segment_of``, ``s_ptr``), the last mini-batch's results (``out``, ``last_k``,

@@ -35,7 +35,7 @@ SCHEMES = ("uniform", "per", "per+cla", "per+smallest")
 
 _PER_OPTIONS = ("alpha", "epsilon", "dtype", "weight_norm", "track_lifetimes")
 # "C" is the 0.1 name of "tanh_c": accepted (with a DeprecationWarning) for one release.
-_CLA_OPTIONS = ("n_segments", "tanh_c", "phi", "frozen_fraction", "C")
+_CLA_OPTIONS = ("n_segments", "tanh_c", "phi", "frozen_fraction", "frozen_rounding", "C")
 _OPTIONS = {
     "uniform": tuple(o for o in _PER_OPTIONS if o != "alpha"),
     "per": _PER_OPTIONS,
