@@ -482,30 +482,48 @@ def test_a_second_sweep_on_a_running_folder_does_not_write_into_it(tmp_path):
 
 
 def test_figure_scripts_run_on_synthetic_sweep_results(tmp_path):
-    """Figs. 4-7 read sweep folders; here the committed specs run with synthetic_run."""
+    """Figs. 4-7 and the protocol v1 claims read sweep folders; here the committed specs
+    run with synthetic_run (v1 specs with 3 seeds and 6,000 steps)."""
     pytest.importorskip("matplotlib")
+    pytest.importorskip("scipy")
     pytest.importorskip("tomllib")
     root = Path(__file__).resolve().parents[1] / "validation"
     results, figures = tmp_path / "results", tmp_path / "figures"
-    for name in ("fig4_swap", "fig5_lifetime", "fig6_ip", "fig7_ip"):
+    names = ("fig4_swap", "fig5_lifetime", "v1_fig6_ip", "v1_fig7_ip", "v1_buffer_idp")
+    for name in (*names, "v1_ip_sensitivity"):
         spec = sweep.resolve_spec(
-            dict(sweep.load_spec(root / "sweeps" / f"{name}.toml"), run=SYNTHETIC), seeds=2
+            dict(sweep.load_spec(root / "sweeps" / f"{name}.toml"), run=SYNTHETIC),
+            seeds=2 if name.startswith("fig") else 3,
+            overrides=None if name.startswith("fig") else {"steps": 6000},
         )
         assert sweep.run_sweep(spec, results / name, jobs=2, progress=False).ok
     env = dict(os.environ, REFCLA_RESULTS=str(results), REFCLA_FIGURES=str(figures))
     env["MPLBACKEND"] = "Agg"
-    for script in ("fig4_swap_cause", "fig5_lifetime", "fig6_learning", "fig7_buffer_size"):
-        subprocess.run(
-            [sys.executable, str(root / f"{script}.py")],
+    outputs = {
+        "fig4_swap_cause": ("fig4_swap_cause.png", "fig4_swap_cause.csv"),
+        "fig5_lifetime": ("fig5_lifetime.png", "fig5_lifetime.csv"),
+        "fig6_learning": ("fig6_v1_learning.png", "fig6_v1_comparisons.csv"),
+        "fig7_buffer_size": ("fig7_v1_buffer_size.png", "fig7_v1_comparisons.csv"),
+        "claims_buffer": ("claims_v1_buffer.png", "claims_v1_stale.csv"),
+        "ip_sensitivity": ("ip_v1_sensitivity.png", "ip_v1_sensitivity.csv"),
+    }
+    for script, (png, table) in outputs.items():
+        args = [] if script.startswith(("fig4", "fig5")) else ["--n-resamples", "200"]
+        done = subprocess.run(
+            [sys.executable, str(root / f"{script}.py"), *args],
             cwd=root,
             env=env,
-            check=True,
             capture_output=True,
+            text=True,
         )
-        assert (figures / f"{script}.png").stat().st_size > 10_000
-        assert (figures / f"{script}.csv").exists()
+        assert done.returncode == 0, done.stderr
+        assert (figures / png).stat().st_size > 10_000
+        assert (figures / table).exists()
     fig4 = _rows(figures / "fig4_swap_cause.csv")
     assert fig4[-1]["segment"] == "all" and int(fig4[-1]["records"]) > 0
+    # The v1 specs keep compact folders: no aggregated series, no lifetime arrays.
+    assert not (results / "v1_fig6_ip" / "episodes.csv").exists()
+    assert not list((results / "v1_fig6_ip").glob("runs/*/lifetimes.npz"))
 
 
 def test_a_tiny_real_training_sweep(tmp_path):

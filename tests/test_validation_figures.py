@@ -44,3 +44,68 @@ def test_the_final_evaluation_is_drawn_at_the_run_length(fig6):
     xs, m = fig6.eval_matrix({"a": [(1502, 1.0), (3010, 2.0), (4000, 3.0)]}, 1500, 4000)
     np.testing.assert_array_equal(xs, [1500, 3000, 4000])
     np.testing.assert_array_equal(m, [[1.0, 2.0, 3.0]])
+
+
+def _v1_results(tmp_path, name, seeds, drop=()):
+    """A synthetic run of a committed v1 spec; the runs in ``drop`` made unfinished."""
+    pytest.importorskip("scipy")
+    from refcla.run import sweep
+
+    sys.path.insert(0, str(VALIDATION.parent))  # validation.synthetic_run for the workers
+    spec = sweep.resolve_spec(
+        dict(
+            sweep.load_spec(VALIDATION / "sweeps" / f"{name}.toml"),
+            run="validation.synthetic_run:synthetic_run",
+        ),
+        seeds=seeds,
+        overrides={"steps": 6000},
+    )
+    out = tmp_path / "results" / name
+    assert sweep.run_sweep(spec, out, jobs=1, progress=False).ok
+    for r in sweep.expand(spec):
+        if any(r.run_id.startswith(prefix) and r.label == label for prefix, label in drop):
+            (out / "runs" / r.run_id / "summary.json").unlink()
+    sweep.collect(out)
+    return out
+
+
+def test_fig6_on_a_half_done_sweep_reports_n_per_arm_and_pairs_shared_seeds(
+    fig6, tmp_path, monkeypatch
+):
+    import _common
+
+    # per+smallest has only seed 0; PER M=10000 lacks seed 2.
+    drop = [("ip-per+smallest-N1000-phi1-s1-", "per+smallest N=1000")]
+    drop += [("ip-per+smallest-N1000-phi1-s2-", "per+smallest N=1000")]
+    drop += [("ip-per-N10000-phi1-s2-", "PER M=10000")]
+    out = _v1_results(tmp_path, "v1_fig6_ip", 3, drop)
+    figures = tmp_path / "figures"
+    monkeypatch.setattr(fig6, "FIGURES", figures)
+    monkeypatch.setattr(_common, "FIGURES", figures)
+    assert (
+        fig6.main(["--ip", str(out), "--idp", str(tmp_path / "none"), "--n-resamples", "200"]) == 0
+    )
+    summary = {r["label"]: r for r in _common.read_csv(figures / "fig6_v1_summary.csv")}
+    assert {k: int(v["n"]) for k, v in summary.items()} == {
+        "PER M=10000": 2,
+        "PER M=1102 (equal memory)": 3,
+        "PER+CLA N=1000 (M=1102)": 3,
+        "per+smallest N=1000": 1,
+    }
+    assert all(int(v["n_expected"]) == 3 for v in summary.values())
+    rows = _common.read_csv(figures / "fig6_v1_comparisons.csv")
+    assert {r["metric"] for r in rows} >= {
+        "steps_to_solved", "episodes_to_solved", "mean_train_return_1E", "run_mean_eval",
+        "eval_area", "final_eval", "drops", "fraction_solved", "sd_ratio_run_mean_eval",
+        "verdict",
+    }  # fmt: skip
+    by = {(r["versus"], r["metric"]): r for r in rows}
+    assert by[("PER M=10000", "run_mean_eval")]["seeds"] == "0 1"
+    assert by[("per+smallest N=1000", "run_mean_eval")]["n"] == "1"
+    # n < 10: no interval is called 95 % and no verdict is drawn.
+    row = by[("PER M=1102 (equal memory)", "run_mean_eval")]
+    assert "not a 95% interval" in row["ci"] and row["verdict"].startswith("no verdict")
+    assert row["holm_wilcoxon_p"] != ""
+    # The legend states memory and n; the curves CSV the n of each point.
+    curves = _common.read_csv(figures / "fig6_v1_curves.csv")
+    assert {int(r["n"]) for r in curves if r["label"] == "per+smallest N=1000"} == {1}

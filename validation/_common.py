@@ -117,28 +117,107 @@ def done_runs(folder: Path) -> list[dict]:
 def bootstrap_ci(
     samples: np.ndarray, n_boot: int = 2000, level: float = 0.95, seed: int = 0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mean over axis 0 and its percentile bootstrap interval (resampling the rows).
+    """Mean over axis 0 and its BCa bootstrap interval per column (``scipy.stats.bootstrap``).
 
     ``samples`` has shape ``(n_seeds, n_points)``; NaN entries (a seed without that
-    point) are left out of each column's mean. Returns ``(mean, low, high)``; with one
-    seed the interval is the mean itself.
+    point) are left out of their column. Returns ``(mean, low, high)``. A column with
+    fewer than 2 values, or whose values are all equal, has the mean at both ends; where
+    BCa is undefined the percentile interval of the same resamples is used. The interval
+    is a 95 % one only for n >= 10 seeds (``stats.interval_label``); the scripts say so.
     """
+    from scipy import stats as sps
+
     x = np.asarray(samples, dtype=np.float64)
     if x.ndim == 1:
         x = x[:, None]
-    with warnings.catch_warnings():  # an all-NaN column (or resample) gives NaN, silently
+    with warnings.catch_warnings():  # an all-NaN column gives NaN, silently
         warnings.simplefilter("ignore", RuntimeWarning)
         mean = np.nanmean(x, axis=0)
-        n = x.shape[0]
-        if n < 2:
-            return mean, mean.copy(), mean.copy()
-        rng = np.random.default_rng(seed)
-        idx = rng.integers(0, n, size=(n_boot, n))
-        boots = np.nanmean(x[idx], axis=1)  # (n_boot, n_points)
-        alpha = (1.0 - level) / 2.0
-        low = np.nanquantile(boots, alpha, axis=0)
-        high = np.nanquantile(boots, 1.0 - alpha, axis=0)
+    low, high = mean.copy(), mean.copy()
+    valid = ~np.isnan(x)
+    groups: dict[bytes, list[int]] = {}
+    for j in range(x.shape[1]):
+        groups.setdefault(valid[:, j].tobytes(), []).append(j)
+    alpha = (1.0 - level) / 2.0
+    for key, cols in groups.items():
+        rows = np.frombuffer(key, dtype=np.bool_)
+        if rows.sum() < 2:
+            continue
+        data = x[rows][:, cols]
+        varying = np.ptp(data, axis=0) > 0
+        if not varying.any():
+            continue
+        data = data[:, varying]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = sps.bootstrap(
+                (data,),
+                np.mean,
+                axis=0,
+                vectorized=True,
+                n_resamples=n_boot,
+                confidence_level=level,
+                method="BCa",
+                random_state=np.random.default_rng(seed),
+            )
+        lo = np.asarray(res.confidence_interval.low, dtype=np.float64)
+        hi = np.asarray(res.confidence_interval.high, dtype=np.float64)
+        bad = ~(np.isfinite(lo) & np.isfinite(hi))
+        if bad.any():
+            dist = np.asarray(res.bootstrap_distribution)[bad]
+            lo[bad] = np.quantile(dist, alpha, axis=-1)
+            hi[bad] = np.quantile(dist, 1.0 - alpha, axis=-1)
+        idx = np.asarray(cols)[varying]
+        low[idx], high[idx] = lo, hi
     return mean, low, high
+
+
+def error_bars(mean: np.ndarray, low: np.ndarray, high: np.ndarray) -> list[np.ndarray]:
+    """Matplotlib's ``[below, above]`` error lengths of an interval, never negative (a BCa
+    interval need not contain the mean; rounding can put a bound a hair past it)."""
+    m, lo, hi = (np.asarray(v, dtype=np.float64) for v in (mean, low, high))
+    return [np.clip(m - lo, 0.0, None), np.clip(hi - m, 0.0, None)]
+
+
+def quartiles(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Median, 25th and 75th percentile over axis 0, NaN entries left out."""
+    x = np.asarray(samples, dtype=np.float64)
+    if x.ndim == 1:
+        x = x[:, None]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        q25, med, q75 = np.nanquantile(x, [0.25, 0.5, 0.75], axis=0)
+    return med, q25, q75
+
+
+def memory_of(task: str, scheme: str, capacity: int) -> tuple[float, float]:
+    """The paper's memory of a buffer: (M in records, KB), Table I / Eq. (10).
+
+    PER and per+smallest keep their N records; PER+CLA N records plus N_Extra
+    (``refcla.replay.memory``).
+    """
+    from refcla.replay import memory
+
+    paper = memory.memory_report(task, scheme, int(capacity))["paper"]
+    records = paper["total_words"] / paper["record_words"]
+    return float(records), float(paper["total_kb"])
+
+
+def arm_legend(task: str, scheme: str, capacity: int, label: str | None = None) -> str:
+    """Legend text of an arm with its memory: ``"PER+CLA N=669 (M = 697.6 rec., 133.9 KB)"``."""
+    records, kb = memory_of(task, scheme, capacity)
+    name = label or f"{scheme} N={capacity}"
+    return f"{name.split(' (')[0]} (M = {records:,.1f} rec., {kb:,.1f} KB)"
+
+
+def arm_counts_text(counts: dict[str, int], expected: int | None = None) -> str:
+    """``"n = 30 per arm"`` or, for a sweep half done, ``"n per arm: A 12, B 11"``."""
+    values = set(counts.values())
+    if len(values) == 1:
+        n = values.pop()
+        tail = f" of {expected}" if expected and n < expected else ""
+        return f"n = {n}{tail} seeds per arm"
+    return "n per arm: " + ", ".join(f"{k} {v}" for k, v in counts.items())
 
 
 def seeds_text(n: int) -> str:

@@ -67,7 +67,6 @@ from pathlib import Path
 
 import numpy as np
 
-from refcla.replay.cla_kernels import classify_many, segment_ranks, segmentation
 from refcla.run.lock import run_lock
 from refcla.run.tables import write_atomic
 
@@ -188,6 +187,8 @@ class BufferDiagnostics:
         self.batches_seen += 1
 
     def _before_segment(self, trainer: object) -> dict:
+        from refcla.replay.cla_kernels import classify_many, segment_ranks, segmentation
+
         replay = trainer.replay
         N = replay.capacity
         data = replay.get(np.arange(N, dtype=np.int64))
@@ -210,6 +211,8 @@ class BufferDiagnostics:
         return {"row": row, "fresh": fresh, "fresh_class": fresh_class}
 
     def _after_segment(self, trainer: object, before: dict) -> None:
+        from refcla.replay.cla_kernels import classify_many
+
         lb = np.asarray(trainer.replay.lower_bounds, dtype=np.float64)
         new = classify_many(before["fresh"], lb)
         row = dict(before["row"], stale_new=float(np.mean(new != before["fresh_class"])))

@@ -1,18 +1,26 @@
-r"""Fig. 6: learning curves of PER, PER at equal memory, PER+CLA and per+smallest.
+r"""Fig. 6 under protocol v1: learning curves of the four arms, both metrics, and the tests.
 
-For each task (sweeps ``fig6_ip`` and ``fig6_idp``) and each arm of the sweep (its
-``label``): top, the training return per episode, smoothed by a trailing mean over
-``--window`` episodes within each run, then the mean over seeds with a 95% percentile
-bootstrap interval (resampling seeds), up to the last episode every seed reached;
-bottom, the deterministic evaluation return (mean of the evaluation episodes) against
-environment steps, the same way. The paper plots the mean of 30 runs.
+Reads the sweeps ``v1_fig6_ip`` and ``v1_fig6_idp`` (``validation/sweeps/v1_fig6_*.toml``;
+``--ip``/``--idp`` point at other folders, e.g. the earlier ``fig6_ip``), finished or half
+done: every output states n per arm. For each task and arm (its ``label``, with the
+memory M of Table I in the legend):
 
-Outputs ``validation/figures/fig6_learning.png``, ``fig6_learning.csv`` (task, label,
-curve, x, mean, ci_low, ci_high, n_seeds) and ``fig6_summary.csv`` (per task and arm:
-seeds, mean evaluation return over the run, final evaluation return, each with its
-interval, and the share of seeds whose evaluation reached the task's target) and
-``fig6_comparisons.csv`` (PER+CLA minus each other arm in mean evaluation return over the
-run, with a 95% bootstrap interval resampling each arm's seeds).
+* top, the **paper's metric**: the training return per episode (a trailing mean over
+  ``--window`` episodes within each run), the mean over seeds up to the last episode every
+  seed of the arm reached, with the **interquartile band** of the seeds (decision VA5:
+  a band of seeds rather than of the mean, so that the few IDP seeds that reach 9,100 do
+  not squash the other arms);
+* bottom, the **evaluation metric**: the deterministic evaluation return on the grid
+  k · eval_every (each evaluation at the grid point that triggered it, ``eval_matrix``),
+  the same way.
+
+Tables (``validation/figures/``): ``fig6_v1_curves.csv`` (task, label, curve, x, mean,
+BCa interval of the mean, median, quartiles, n), ``fig6_v1_runs.csv`` (every run's
+metrics), ``fig6_v1_summary.csv`` (per arm: n, seeds solved, medians and means, the
+across-seed s.d.), ``fig6_v1_comparisons.csv`` (PER+CLA against each other arm, every
+metric, with the statistics of protocol v1: paired BCa interval, Wilcoxon with Holm over
+the task's 3 comparisons, paired t, Welch, Mann–Whitney, Cliff's δ, McNemar, s.d. ratio,
+and the verdicts; ``validation/comparisons.py``).
 """
 
 from __future__ import annotations
@@ -21,43 +29,33 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+import stats
 from _common import (
     FIGURES,
     TASK_TITLES,
+    arm_counts_text,
+    arm_legend,
     bootstrap_ci,
-    done_runs,
     moving_average,
     pyplot,
-    read_csv,
+    quartiles,
     read_json,
     results_dir,
     save,
-    seeds_text,
     write_csv,
 )
+from comparisons import COLUMNS, compare_arms, family, per_run_rows
+from metrics import load_runs
+
+NAME = "fig6_v1"
 
 
-def load(folder: Path) -> tuple[list[str], dict, dict, dict]:
-    """Labels in order, and per label: episode returns, eval curves, summaries by run."""
-    runs = done_runs(folder)
-    labels: list[str] = []
+def arms_of(runs: list) -> dict[str, list]:
+    """Runs grouped by label, in the order the sweep lists them."""
+    arms: dict[str, list] = {}
     for r in runs:
-        if r["label"] not in labels:
-            labels.append(r["label"])
-    by_run = {r["run_id"]: r for r in runs}
-    episodes: dict = {lab: {} for lab in labels}
-    for e in read_csv(folder / "episodes.csv"):
-        if e["run_id"] in by_run:
-            episodes[e["label"]].setdefault(e["run_id"], []).append(float(e["return"]))
-    evals: dict = {lab: {} for lab in labels}
-    spec = read_json(folder / "spec.json")
-    for e in read_csv(folder / "eval.csv"):
-        if e["run_id"] in by_run:
-            evals[e["label"]].setdefault(e["run_id"], []).append(
-                (int(e["step"]), float(e["mean_return"]))
-            )
-    summaries = {lab: [r for r in runs if r["label"] == lab] for lab in labels}
-    return labels, episodes, evals, {"summaries": summaries, "spec": spec}
+        arms.setdefault(r.label, []).append(r)
+    return arms
 
 
 def eval_matrix(curves: dict, every: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -81,169 +79,154 @@ def eval_matrix(curves: dict, every: int, steps: int) -> tuple[np.ndarray, np.nd
     return xs, m
 
 
+def expected_seeds(folder: Path) -> int | None:
+    """Seeds per arm the sweep's spec asks for (None when the spec cannot say)."""
+    try:
+        grids = read_json(folder / "spec.json")["grid"]
+        return max(len(g["seed"]) for g in grids)
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def curve_rows(task: str, label: str, curve: str, xs, matrix) -> list[dict]:
+    """Mean, BCa interval, median and quartiles of each column of ``matrix``."""
+    mean, lo, hi = bootstrap_ci(matrix)
+    med, q25, q75 = quartiles(matrix)
+    n = np.sum(~np.isnan(matrix), axis=0)
+    return [
+        dict(task=task, label=label, curve=curve, x=int(x), mean=mean[i], ci_low=lo[i],
+             ci_high=hi[i], median=med[i], q25=q25[i], q75=q75[i], n=int(n[i]))
+        for i, x in enumerate(xs)
+    ]  # fmt: skip
+
+
+def thin(x: np.ndarray, m: np.ndarray, points: int = 400) -> tuple[np.ndarray, np.ndarray]:
+    """At most ``points`` evenly spaced columns (the curves CSV stays small)."""
+    if x.size <= points:
+        return x, m
+    keep = np.unique(np.linspace(0, x.size - 1, points).round().astype(int))
+    return x[keep], m[:, keep]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--ip", default=None, help="IP sweep folder (default results/fig6_ip)")
-    ap.add_argument("--idp", default=None, help="IDP sweep folder (default results/fig6_idp)")
+    ap.add_argument("--ip", default=None, help="IP sweep folder (default results/v1_fig6_ip)")
+    ap.add_argument("--idp", default=None, help="IDP sweep folder (default results/v1_fig6_idp)")
     ap.add_argument("--window", type=int, default=10, help="episodes in the trailing mean")
+    ap.add_argument(
+        "--n-resamples", type=int, default=stats.N_RESAMPLES, help="bootstrap resamples"
+    )
     args = ap.parse_args(argv)
     folders = {
-        "inverted_pendulum": Path(args.ip) if args.ip else results_dir("fig6_ip"),
-        "inverted_double_pendulum": Path(args.idp) if args.idp else results_dir("fig6_idp"),
+        "inverted_pendulum": Path(args.ip) if args.ip else results_dir("v1_fig6_ip"),
+        "inverted_double_pendulum": Path(args.idp) if args.idp else results_dir("v1_fig6_idp"),
     }
     folders = {t: f for t, f in folders.items() if (f / "summary.csv").exists()}
     if not folders:
         raise SystemExit("no Fig. 6 sweep results found; see validation/README.md")
 
     plt = pyplot()
-    fig, axes = plt.subplots(2, len(folders), figsize=(6.8 * len(folders), 8.6), squeeze=False)
+    fig, axes = plt.subplots(2, len(folders), figsize=(7.2 * len(folders), 9.0), squeeze=False)
     colors = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
-    curve_rows, summary_rows = [], []
-    per_seed: dict = {}
+    curves, run_rows, summary, comparisons = [], [], [], []
     for col, (task, folder) in enumerate(folders.items()):
-        labels, episodes, evals, meta = load(folder)
-        config = meta["spec"]["config"]
-        every = int(config.get("eval_every", 2500))
-        steps = int(config.get("steps", 50_000))
+        arms = arms_of(load_runs(folder))
+        if not arms:
+            continue
+        counts = {lab: len(rs) for lab, rs in arms.items()}
+        want = expected_seeds(folder)
+        config = read_json(folder / "spec.json")["config"]
+        every, steps = int(config.get("eval_every", 1000)), int(config.get("steps", 50_000))
+        E = min(int(r.episodes.shape[0]) for rs in arms.values() for r in rs)
         ax, bx = axes[0, col], axes[1, col]
-        seed_counts = []
-        for lab, color in zip(labels, colors, strict=False):
-            returns = list(episodes[lab].values())
-            n = len(returns)
-            seed_counts.append(n)
-            length = min(len(r) for r in returns)
-            m = np.array([moving_average(np.array(r[:length]), args.window) for r in returns])
-            mean, lo, hi = bootstrap_ci(m)
+        for (lab, rs), color in zip(arms.items(), colors, strict=False):
+            legend = f"{arm_legend(task, rs[0].config['scheme'], rs[0].config['capacity'], lab)}"
+            legend += f", n = {len(rs)}"
+            length = min(int(r.episodes.shape[0]) for r in rs)
+            m = np.array([moving_average(r.returns[:length], args.window) for r in rs])
             x = np.arange(1, length + 1)
-            ax.plot(x, mean, color=color, lw=1.8, label=f"{lab} ({seeds_text(n)})")
-            ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
-            curve_rows += [
+            med, q25, q75 = quartiles(m)
+            ax.plot(x, m.mean(axis=0), color=color, lw=1.6, label=legend)
+            ax.fill_between(x, q25, q75, color=color, alpha=0.18, lw=0)
+            curves += curve_rows(task, lab, "train_episode", *thin(x, m))
+            xs, em = eval_matrix({r.seed: r.evals.tolist() for r in rs}, every, steps)
+            med, q25, q75 = quartiles(em)
+            with np.errstate(all="ignore"):
+                bx.plot(xs, np.nanmean(em, axis=0), "o-", ms=2.5, color=color, lw=1.6,
+                        label=legend)  # fmt: skip
+            bx.fill_between(xs, q25, q75, color=color, alpha=0.18, lw=0)
+            curves += curve_rows(task, lab, "eval_step", xs, em)
+            per_seed = per_run_rows(rs, E)
+            for r in rs:
+                run_rows.append(dict(task=task, label=lab, seed=r.seed, run_id=r.run_id,
+                                     **per_seed[r.seed]))  # fmt: skip
+            vals = list(per_seed.values())
+            solved = [v["steps_to_solved"] for v in vals if v["solved"]]
+            rme = np.array([v["run_mean_eval"] for v in vals])
+            summary.append(
                 dict(
                     task=task,
                     label=lab,
-                    curve="train_episode",
-                    x=int(a),
-                    mean=b,
-                    ci_low=c,
-                    ci_high=d,
-                    n_seeds=n,
-                )
-                for a, b, c, d in zip(x, mean, lo, hi, strict=True)
-            ]
-            xs, em = eval_matrix(evals[lab], every, steps)
-            emean, elo, ehi = bootstrap_ci(em)
-            bx.plot(xs, emean, "o-", ms=3, color=color, lw=1.8, label=f"{lab} ({seeds_text(n)})")
-            bx.fill_between(xs, elo, ehi, color=color, alpha=0.2, lw=0)
-            curve_rows += [
-                dict(
-                    task=task,
-                    label=lab,
-                    curve="eval_step",
-                    x=int(a),
-                    mean=b,
-                    ci_low=c,
-                    ci_high=d,
-                    n_seeds=int(np.sum(~np.isnan(em[:, i]))),
-                )
-                for i, (a, b, c, d) in enumerate(zip(xs, emean, elo, ehi, strict=True))
-            ]
-            # Per-seed scalars: mean evaluation return over the run (area under the
-            # curve per evaluation) and the final evaluation return.
-            auc = np.nanmean(em, axis=1)
-            final = np.array([pts[-1][1] for pts in evals[lab].values()])
-            a_m, a_lo, a_hi = bootstrap_ci(auc[:, None])
-            f_m, f_lo, f_hi = bootstrap_ci(final[:, None])
-            per_seed[(task, lab)] = auc
-            sums = meta["summaries"][lab]
-            reached = [s for s in sums if s.get("first_eval_target_step")]
-            summary_rows.append(
-                dict(
-                    task=task,
-                    label=lab,
-                    scheme=sums[0]["scheme"],
-                    capacity=sums[0]["capacity"],
-                    n_seeds=n,
+                    scheme=rs[0].config["scheme"],
+                    capacity=rs[0].config["capacity"],
+                    memory_records=arm_legend(
+                        task, rs[0].config["scheme"], rs[0].config["capacity"]
+                    )
+                    .split("M = ")[1]
+                    .split(" rec")[0],  # fmt: skip
+                    n=len(rs),
+                    n_expected=want,
                     steps=steps,
-                    mean_eval_return=a_m[0],
-                    mean_eval_ci_low=a_lo[0],
-                    mean_eval_ci_high=a_hi[0],
-                    final_eval_return=f_m[0],
-                    final_eval_ci_low=f_lo[0],
-                    final_eval_ci_high=f_hi[0],
-                    seeds_reaching_target=len(reached),
-                    median_step_to_target=(
-                        float(np.median([float(s["first_eval_target_step"]) for s in reached]))
-                        if reached
-                        else None
-                    ),
+                    seeds_solved=len(solved),
+                    median_steps_to_solved=float(np.median(solved)) if solved else None,
+                    mean_train_return_1E=float(np.mean([v["mean_train_return_1E"] for v in vals])),
+                    E=E,
+                    run_mean_eval=float(rme.mean()),
+                    run_mean_eval_sd=float(rme.std(ddof=1)) if rme.size > 1 else None,
+                    final_eval=float(np.mean([v["final_eval"] for v in vals])),
+                    median_drops=float(np.median([v["drops"] for v in vals])),
+                    seeds_target_stop=sum(v["target_stop_step"] is not None for v in vals),
                 )
             )
+        cla = [lab for lab, rs in arms.items() if rs[0].config["scheme"] == "per+cla"]
+        for a in cla:
+            for b in arms:
+                if b == a:
+                    continue
+                for row in compare_arms(arms[a], arms[b], n_resamples=args.n_resamples):
+                    comparisons.append(dict(task=task, family=task, arm=a, versus=b, **row))
         title = TASK_TITLES.get(task, task)
-        nseeds = sorted(set(seed_counts))
-        ax.set_title(f"{title}: training return ({', '.join(map(str, nseeds))} seeds per arm)")
+        head = f"{title}, {steps:,} steps per run, {arm_counts_text(counts, want)}"
+        ax.set_title(f"{head}\ntraining return (paper's metric); band: interquartile range")
         ax.set_xlabel("training episode")
         ax.set_ylabel(f"episode return (trailing mean of {args.window})")
-        ax.legend(loc="upper left", fontsize=8.5)
-        bx.set_title(f"{title}: evaluation return, {steps:,} steps per run")
+        ax.legend(loc="upper left", fontsize=8)
+        bx.set_title(f"{head}\ndeterministic evaluation return; band: interquartile range")
         bx.set_xlabel("environment step")
-        bx.set_ylabel("deterministic evaluation return")
-        bx.legend(loc="upper left", fontsize=8.5)
-    fig.suptitle("Fig. 6: mean over seeds with 95% bootstrap interval", y=1.0)
+        bx.set_ylabel("evaluation return (mean of the evaluation episodes)")
+        bx.legend(loc="upper left", fontsize=8)
+    fig.suptitle("Fig. 6 (protocol v1): mean over seeds, interquartile band of the seeds", y=1.0)
     fig.tight_layout()
-    path = save(fig, "fig6_learning")
-    write_csv(
-        FIGURES / "fig6_learning.csv",
-        curve_rows,
-        ["task", "label", "curve", "x", "mean", "ci_low", "ci_high", "n_seeds"],
-    )
-    cols = list(summary_rows[0])
-    write_csv(FIGURES / "fig6_summary.csv", summary_rows, cols)
-    # PER+CLA against each other arm: difference of the per-seed mean evaluation return,
-    # with a bootstrap interval resampling the seeds of both arms independently.
-    comparisons = []
-    rng = np.random.default_rng(0)
-    for task in folders:
-        cla = [k for k in per_seed if k[0] == task and "CLA" in k[1]]
-        for _, cla_label in cla:
-            a = per_seed[(task, cla_label)]
-            for (t, other), b in per_seed.items():
-                if t != task or other == cla_label:
-                    continue
-                diffs = [
-                    rng.choice(a, a.size).mean() - rng.choice(b, b.size).mean() for _ in range(4000)
-                ]
-                lo, hi = np.quantile(diffs, [0.025, 0.975])
-                comparisons.append(
-                    dict(
-                        task=task,
-                        arm=cla_label,
-                        versus=other,
-                        difference=a.mean() - b.mean(),
-                        ci_low=lo,
-                        ci_high=hi,
-                        n_seeds=a.size,
-                        n_seeds_versus=b.size,
-                    )
-                )
-    write_csv(
-        FIGURES / "fig6_comparisons.csv",
-        comparisons,
-        ["task", "arm", "versus", "difference", "ci_low", "ci_high", "n_seeds", "n_seeds_versus"],
-    )
-    print(f"wrote {path}, fig6_learning.csv, fig6_summary.csv and fig6_comparisons.csv")
+    path = save(fig, f"{NAME}_learning")
+    write_csv(FIGURES / f"{NAME}_curves.csv", curves,
+              ["task", "label", "curve", "x", "mean", "ci_low", "ci_high", "median", "q25",
+               "q75", "n"])  # fmt: skip
+    if run_rows:
+        write_csv(FIGURES / f"{NAME}_runs.csv", run_rows, list(run_rows[0]))
+    if summary:
+        write_csv(FIGURES / f"{NAME}_summary.csv", summary, list(summary[0]))
+    family(comparisons)
+    write_csv(FIGURES / f"{NAME}_comparisons.csv", comparisons,
+              ["task", "family", "arm", "versus", *COLUMNS])  # fmt: skip
+    print(f"wrote {path}, {NAME}_curves.csv, _runs.csv, _summary.csv and _comparisons.csv")
+    for r in summary:
+        print(f"{r['task']:<25} {r['label']:<32} n={r['n']}  solved {r['seeds_solved']}/{r['n']}"
+              f"  run-mean eval {r['run_mean_eval']:9.1f}")  # fmt: skip
     for c in comparisons:
-        print(
-            f"{c['task']:<25} {c['arm']} - {c['versus']}: mean eval return difference "
-            f"{c['difference']:+.1f} [{c['ci_low']:+.1f}, {c['ci_high']:+.1f}]"
-        )
-    for r in summary_rows:
-        print(
-            f"{r['task']:<25} {r['label']:<32} n={r['n_seeds']}  mean eval "
-            f"{r['mean_eval_return']:8.1f} [{r['mean_eval_ci_low']:.1f}, "
-            f"{r['mean_eval_ci_high']:.1f}]  final {r['final_eval_return']:8.1f} "
-            f"[{r['final_eval_ci_low']:.1f}, {r['final_eval_ci_high']:.1f}]  "
-            f"target {r['seeds_reaching_target']}/{r['n_seeds']}"
-        )
+        if c["metric"] in ("steps_to_solved", "run_mean_eval", "verdict"):
+            print(f"{c['task']:<25} {c['arm']} - {c['versus']} [{c['metric']}]: "
+                  f"{c.get('difference', '')} [{c.get('ci_low', '')}, {c.get('ci_high', '')}] "
+                  f"{c.get('verdict', '')}")  # fmt: skip
     return 0
 
 

@@ -1,19 +1,21 @@
-r"""Fig. 7: average reward at a fixed episode versus buffer size, PER and PER+CLA (φ = 1, ½, ¼).
+r"""Fig. 7 under protocol v1: reward versus memory, PER and PER+CLA (φ = 1, ½, ¼).
 
-The paper plots the average reward "at a certain episode" without naming it. For each
-task (sweeps ``fig7_ip`` and ``fig7_idp``) and each arm (PER, and PER+CLA at each φ), the
-metric of one run is its mean training return over the episodes ``E − w + 1 .. E``
-(``--window w``, default 50). ``E`` is ``--episode E`` if given, and otherwise the
-smallest number of episodes any finished run of the task reached, so that every run
-has a value there: the sweeps run a fixed number of steps, and an agent that learns
-has long episodes and so fewer of them. The plot shows the mean over seeds with a 95%
-bootstrap interval against the buffer size (N, or M for PER). A second row shows the
-mean deterministic evaluation return over the run (the scalar of Fig. 6, a normalised
-area under the evaluation curve), which does not depend on episode counts; the final
-evaluation return is in the CSV too.
+Reads the sweeps ``v1_fig7_ip`` and ``v1_fig7_idp`` (``validation/sweeps/v1_fig7_*.toml``;
+``--ip``/``--idp`` point elsewhere), finished or half done. The comparison is at **equal
+memory** (decision V25): PER+CLA at N has the memory M = N + N_Extra of Table I and is
+drawn at that M, beside PER at M = ``equal:N``; the x-axis is M in records (log scale),
+with the KB of the paper's count in the CSV.
 
-Outputs ``validation/figures/fig7_buffer_size.png`` and ``fig7_buffer_size.csv`` (task,
-arm, capacity, metric, episode, mean, ci_low, ci_high, n_seeds, n_runs).
+Top row, the **paper's metric**: the mean training return over episodes 1 … E, E the
+fewest episodes any run of the task completed (protocol v1; the paper's "at a certain
+episode"). Bottom row, the **evaluation metric**: the run-mean deterministic evaluation
+return. Each point is the mean over seeds with a BCa interval (called 95 % only for
+n >= 10 seeds; the legend gives n).
+
+Outputs (``validation/figures/``): ``fig7_v1_buffer_size.png``, ``fig7_v1_points.csv``
+(task, arm, N, M in records and KB, metric, mean, interval, n) and
+``fig7_v1_comparisons.csv`` (PER+CLA at each N and φ against PER at the same memory,
+every metric of ``validation/comparisons.py``, Holm over the task's 12 comparisons).
 """
 
 from __future__ import annotations
@@ -22,148 +24,128 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+import stats
 from _common import (
     FIGURES,
     TASK_TITLES,
     bootstrap_ci,
-    column_by_run,
-    done_runs,
+    memory_of,
     pyplot,
     results_dir,
     save,
     write_csv,
 )
+from _common import error_bars as _err
+from comparisons import COLUMNS, compare_arms, family, per_run_rows
+from metrics import load_runs
+
+NAME = "fig7_v1"
 
 
-def arm(scheme: str, phi: str) -> str:
+def arm(scheme: str, phi: float) -> str:
     """Legend name of a (scheme, φ) pair."""
     return "PER" if scheme == "per" else f"{scheme.upper()} φ={float(phi):g}"
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--ip", default=None, help="IP sweep folder (default results/fig7_ip)")
-    ap.add_argument("--idp", default=None, help="IDP sweep folder (default results/fig7_idp)")
+    ap.add_argument("--ip", default=None, help="IP sweep folder (default results/v1_fig7_ip)")
+    ap.add_argument("--idp", default=None, help="IDP sweep folder (default results/v1_fig7_idp)")
     ap.add_argument(
-        "--episode", type=int, default=None, help="E (default: the fewest episodes of any run)"
+        "--n-resamples", type=int, default=stats.N_RESAMPLES, help="bootstrap resamples"
     )
-    ap.add_argument("--window", type=int, default=50, help="w episodes averaged up to E")
     args = ap.parse_args(argv)
     folders = {
-        "inverted_pendulum": Path(args.ip) if args.ip else results_dir("fig7_ip"),
-        "inverted_double_pendulum": Path(args.idp) if args.idp else results_dir("fig7_idp"),
+        "inverted_pendulum": Path(args.ip) if args.ip else results_dir("v1_fig7_ip"),
+        "inverted_double_pendulum": Path(args.idp) if args.idp else results_dir("v1_fig7_idp"),
     }
     folders = {t: f for t, f in folders.items() if (f / "summary.csv").exists()}
     if not folders:
         raise SystemExit("no Fig. 7 sweep results found; see validation/README.md")
     plt = pyplot()
-    fig, axes = plt.subplots(2, len(folders), figsize=(6.5 * len(folders), 8.4), squeeze=False)
-    markers = {"PER": "s"}
-    rows = []
+    fig, axes = plt.subplots(2, len(folders), figsize=(6.8 * len(folders), 8.8), squeeze=False)
+    points, comparisons = [], []
     for col, (task, folder) in enumerate(folders.items()):
-        runs = done_runs(folder)
-        returns = column_by_run(folder / "episodes.csv", "return")
-        evals = column_by_run(folder / "eval.csv", "mean_return")
-        E = args.episode or min(len(returns.get(r["run_id"], [])) for r in runs)
-        w = min(args.window, E)
-        groups: dict = {}
+        runs = load_runs(folder)
+        if not runs:
+            continue
+        E = min(int(r.episodes.shape[0]) for r in runs)
+        groups: dict = {}  # arm -> memory M -> runs
+        size_of: dict = {}  # (arm, M) -> N
         for r in runs:
-            groups.setdefault(arm(r["scheme"], r["phi"]), {}).setdefault(
-                int(r["capacity"]), []
-            ).append(r)
-        n_seed_set = set()
+            c = r.config
+            m, _ = memory_of(task, c["scheme"], int(c["capacity"]))
+            key = (arm(c["scheme"], c["phi"]), round(m, 1))
+            groups.setdefault(key[0], {}).setdefault(key[1], []).append(r)
+            size_of[key] = int(c["capacity"])
         order = sorted(
             groups, key=lambda a: (a != "PER", -float(a.split("=")[-1]) if "=" in a else 0)
         )
-        all_caps: set = set()
+        ns = set()
         for name in order:
-            caps = sorted(groups[name])
-            all_caps |= set(caps)
+            mems = sorted(groups[name])
             for metric, ax in (
-                ("episode_return", axes[0, col]),
-                ("mean_eval", axes[1, col]),
-                ("final_eval", None),
+                ("mean_train_return_1E", axes[0, col]),
+                ("run_mean_eval", axes[1, col]),
             ):
-                means, los, his = [], [], []
-                for cap in caps:
-                    rs = groups[name][cap]
-                    if metric == "episode_return":
-                        vals = [
-                            np.mean(returns[r["run_id"]][E - w : E])
-                            for r in rs
-                            if len(returns.get(r["run_id"], [])) >= E
-                        ]
-                    elif metric == "mean_eval":
-                        vals = [float(np.mean(evals[r["run_id"]])) for r in rs]
-                    else:
-                        vals = [float(r["final_eval_return"]) for r in rs]
-                    n_seed_set.add(len(rs))
-                    if vals:
-                        m, lo, hi = bootstrap_ci(np.array(vals)[:, None])
-                        m, lo, hi = float(m[0]), float(lo[0]), float(hi[0])
-                    else:
-                        m = lo = hi = float("nan")
-                    means.append(m)
-                    los.append(lo)
-                    his.append(hi)
-                    rows.append(
-                        dict(
-                            task=task,
-                            arm=name,
-                            capacity=cap,
-                            metric=metric,
-                            episode=E if metric == "episode_return" else "",
-                            mean=m,
-                            ci_low=lo,
-                            ci_high=hi,
-                            n_seeds=len(vals),
-                            n_runs=len(rs),
-                        )
-                    )
-                if ax is None:
+                ys, lo, hi, counts = [], [], [], []
+                for mem in mems:
+                    rs = groups[name][mem]
+                    vals = np.array([v[metric] for v in per_run_rows(rs, E).values()])
+                    mean, low, high = bootstrap_ci(vals, n_boot=args.n_resamples)
+                    ys.append(mean[0]), lo.append(low[0]), hi.append(high[0])
+                    counts.append(len(rs))
+                    ns.add(len(rs))
+                    points.append(dict(task=task, arm=name, N=size_of[(name, mem)],
+                                       M_records=mem, M_kb=memory_of(task, rs[0].config["scheme"],
+                                       size_of[(name, mem)])[1], metric=metric,
+                                       E=E if metric == "mean_train_return_1E" else "",
+                                       mean=mean[0], ci_low=low[0], ci_high=high[0],
+                                       ci=stats.interval_label(len(rs)), n=len(rs)))  # fmt: skip
+                ys, lo, hi = map(np.array, (ys, lo, hi))
+                label = f"{name} (n = {'/'.join(map(str, sorted(set(counts))))})"
+                ax.errorbar(mems, ys, yerr=_err(ys, lo, hi), marker="s" if name == "PER" else "o",
+                            capsize=3, lw=1.5, label=label)  # fmt: skip
+        # PER+CLA at each N and phi against PER at the same memory, paired by seed.
+        per = groups.get("PER", {})
+        for name in order:
+            if name == "PER":
+                continue
+            for mem, rs in sorted(groups[name].items()):
+                target = min(per, key=lambda m: abs(m - mem)) if per else None
+                if target is None or abs(target - mem) > 1.0:
                     continue
-                means, los, his = map(np.array, (means, los, his))
-                line = ax.plot(caps, means, marker=markers.get(name, "o"), lw=1.6, label=name)[0]
-                ax.fill_between(caps, los, his, color=line.get_color(), alpha=0.15, lw=0)
+                versus = f"PER M={size_of[('PER', target)]}"
+                keys = dict(task=task, family=task, arm=name, N=size_of[(name, mem)])
+                for row in compare_arms(rs, per[target], n_resamples=args.n_resamples):
+                    comparisons.append(dict(keys, versus=versus, M_records=mem, **row))
         title = TASK_TITLES.get(task, task)
-        seeds = "/".join(str(n) for n in sorted(n_seed_set))
-        top, bottom = axes[0, col], axes[1, col]
-        steps = "/".join(f"{n:,}" for n in sorted({int(r["steps"]) for r in runs}))
-        head = f"{title} ({seeds} seeds per point, {steps} steps per run)"
-        top.set_title(f"{head}\ntraining return, mean of episodes {E - w + 1}-{E}")
-        top.set_ylabel(f"mean training return, episodes {E - w + 1}-{E}")
-        bottom.set_title(f"{head}\nmean deterministic evaluation return over the run")
-        bottom.set_ylabel("evaluation return, run mean")
-        for ax in (top, bottom):
-            ax.set_xscale("log")
-            ax.set_xticks(sorted(all_caps))
-            ax.set_xticklabels([str(c) for c in sorted(all_caps)])
-            ax.minorticks_off()
-            ax.set_xlabel("buffer size N (M for PER), transitions")
-            ax.legend(loc="best", fontsize=9)
-    fig.suptitle("Fig. 7: reward versus buffer size, mean with 95% bootstrap interval", y=1.0)
-    fig.tight_layout()
-    path = save(fig, "fig7_buffer_size")
-    cols = [
-        "task",
-        "arm",
-        "capacity",
-        "metric",
-        "episode",
-        "mean",
-        "ci_low",
-        "ci_high",
-        "n_seeds",
-        "n_runs",
-    ]
-    write_csv(FIGURES / "fig7_buffer_size.csv", rows, cols)
-    print(f"wrote {path} and fig7_buffer_size.csv")
-    for r in rows:
-        print(
-            f"{r['task']:<25} {r['arm']:<16} {r['capacity']:>6} {r['metric']:<15} "
-            f"{r['mean']:9.1f} [{r['ci_low']:.1f}, {r['ci_high']:.1f}] "
-            f"seeds {r['n_seeds']}/{r['n_runs']}"
+        steps = "/".join(f"{n:,}" for n in sorted({int(r.summary["steps"]) for r in runs}))
+        head = (
+            f"{title}, {steps} steps per run, n = {'/'.join(map(str, sorted(ns)))} seeds per point"
         )
+        axes[0, col].set_title(f"{head}\ntraining return over episodes 1-{E} (paper's metric)")
+        axes[0, col].set_ylabel(f"mean training return, episodes 1-{E}")
+        axes[1, col].set_title(f"{head}\nrun-mean deterministic evaluation return")
+        axes[1, col].set_ylabel("evaluation return, run mean")
+        for ax in axes[:, col]:
+            ax.set_xscale("log")
+            ax.set_xlabel("memory M = N + N_Extra (records of the paper's count, Table I)")
+            ax.legend(loc="best", fontsize=8.5)
+    fig.suptitle("Fig. 7 (protocol v1): reward versus memory, mean with BCa interval", y=1.0)
+    fig.tight_layout()
+    path = save(fig, f"{NAME}_buffer_size")
+    write_csv(FIGURES / f"{NAME}_points.csv", points,
+              ["task", "arm", "N", "M_records", "M_kb", "metric", "E", "mean", "ci_low",
+               "ci_high", "ci", "n"])  # fmt: skip
+    family(comparisons)
+    write_csv(FIGURES / f"{NAME}_comparisons.csv", comparisons,
+              ["task", "family", "arm", "N", "versus", "M_records", *COLUMNS])  # fmt: skip
+    print(f"wrote {path}, {NAME}_points.csv and {NAME}_comparisons.csv")
+    for c in comparisons:
+        if c["metric"] == "verdict":
+            print(f"{c['task']:<25} {c['arm']:<14} N={c['N']:<5} vs {c['versus']:<10} "
+                  f"n={c['n']}: {c['verdict']} ({c['note']})")  # fmt: skip
     return 0
 
 

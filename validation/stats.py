@@ -282,7 +282,9 @@ def verdict(low: float, high: float, *, side: int = 1, n: int | None = None) -> 
         return "reproduced"
     if hi < 0:
         return "contradicted"
-    return f"inconclusive (rules out an effect beyond {hi:+.4g} in the paper's direction)"
+    if lo == hi == 0:
+        return "inconclusive (every paired difference is 0)"
+    return f"inconclusive (rules out an effect beyond {hi + 0.0:+.4g} in the paper's direction)"
 
 
 def combine_verdicts(primary: str, secondary: str) -> str:
