@@ -692,3 +692,57 @@ def test_compact_run_leaves_a_locked_or_unfinished_run_alone(tmp_path):
     assert compact_run(rdir, "none") is False  # idempotent
     with pytest.raises(ValueError, match="lifetimes"):
         compact_run(rdir, "some")
+
+
+def test_v1_specs_are_the_preregistered_protocol():
+    """docs/validation.md, protocol v1: arms, seeds, lengths, evaluation, stop at target."""
+    pytest.importorskip("tomllib")
+    folder = Path(__file__).resolve().parents[1] / "validation" / "sweeps"
+
+    def runs(name):
+        return sweep.expand(sweep.resolve_spec(sweep.load_spec(folder / f"{name}.toml")))
+
+    def points(rs):
+        return {(r.config["scheme"], r.config["capacity"], r.config["phi"]) for r in rs}
+
+    for task, steps, every, n, m in (
+        ("ip", 50_000, 1000, 1000, 1102),
+        ("idp", 100_000, 2000, 669, 698),
+    ):
+        rs = runs(f"v1_fig6_{task}")
+        assert len(rs) == 4 * 30 and {r.config["seed"] for r in rs} == set(range(30))
+        assert points(rs) == {("per", 10000, 1.0), ("per", m, 1.0), ("per+cla", n, 1.0),
+                              ("per+smallest", n, 1.0)}  # fmt: skip
+        for r in rs:
+            c = r.config
+            assert (c["steps"], c["eval_every"], c["eval_episodes"]) == (steps, every, 3)
+            assert c["stop_at_target"] is True and c["checkpoint_every"] > 0
+            assert "dtype" not in c  # decided by the precision comparison (V30)
+    sizes = {"ip": (300, 600, 1000, 3000), "idp": (300, 669, 1200, 2000)}
+    for task, steps, every in (("ip", 30_000, 1000), ("idp", 50_000, 2000)):
+        rs = runs(f"v1_fig7_{task}")
+        assert len(rs) == 4 * 4 * 10 and {r.config["seed"] for r in rs} == set(range(10))
+        cla = {(c, p) for s, c, p in points(rs) if s == "per+cla"}
+        assert cla == {(N, p) for N in sizes[task] for p in (1.0, 0.5, 0.25)}
+        name = {"ip": "inverted_pendulum", "idp": "inverted_double_pendulum"}[task]
+        per = {c for s, c, _ in points(rs) if s == "per"}
+        assert per == {sweep.equal_memory_capacity(name, N, {}) for N in sizes[task]}
+        assert {(r.config["steps"], r.config["eval_every"]) for r in rs} == {(steps, every)}
+        assert all(r.config["stop_at_target"] for r in rs)
+    sens = runs("v1_ip_sensitivity")
+    assert len(sens) == 16 * 5 and {r.config["steps"] for r in sens} == {20_000}
+    cells = {r.label.split(" | ")[0] for r in sens}
+    assert cells == {"baseline", "ou_sigma=0.1", "ou_sigma=0.05", "stop_at_target=false",
+                     "tanh_c=0.5", "tanh_c=2", "N=300", "N=3000",
+                     "bootstrap_truncation=false"}  # fmt: skip
+    buf = runs("v1_buffer_idp")
+    frozen = sorted(
+        {r.config.get("frozen_fraction", 0.2) for r in buf if r.config["capacity"] == 669}
+    )
+    assert frozen == [0.0, 0.05, 0.1, 0.2, 0.5, 1.0]
+    stale = {
+        (r.config["capacity"], r.config["phi"]) for r in buf if r.config["scheme"] == "per+cla"
+    }
+    assert {(N, p) for N in (669, 2000, 10000) for p in (1.0, 0.5, 0.25)} <= stale
+    assert {r.config["capacity"] for r in buf if r.config["scheme"] == "per"} == {698}
+    assert len(buf) == 10 + 9 * 10 + 5 * 5
