@@ -1,9 +1,9 @@
-"""The replay fast path: packed kernels, ``sample_into`` and the Trainer on it (FP1–FP3).
+"""The replay fast path: ``sample_into`` into a reused ``SampleBuffer``, and the Trainer on it.
 
-The packed kernels must give the same bits as the 19- and 11-argument kernels they wrap,
-compiled and uncompiled; ``sample_into`` must give the same batches as ``sample`` and
-leave the generator in the same state, for PER and ClassifiedReplay, float64 and float32.
-The tests marked ``kernel`` also run with ``NUMBA_DISABLE_JIT=1`` (the plain-Python twin).
+``sample_into`` must give the same batches as ``sample`` and leave the generator in the
+same state, for PER and ClassifiedReplay, float64 and float32, compiled and (the tests
+marked ``kernel``, which CI also runs with ``NUMBA_DISABLE_JIT=1``) as plain Python; and a
+short training run on it must give the bits of the same run on ``sample`` (decision FP1).
 """
 
 from __future__ import annotations
@@ -12,31 +12,12 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
 
 from refcla.replay import make_replay
 from refcla.replay.fast import SampleBuffer
 from refcla.replay.per import PrioritizedReplay
-from refcla.replay.per_kernels import (
-    BAD_UNIFORM,
-    META_LENGTH,
-    OK,
-    PARAM_LENGTH,
-    record_views,
-    replay_sample,
-    replay_sample_into,
-    replay_update,
-    replay_update_into,
-)
-from refcla.replay.sumtree import SumTree
 
 FIELDS = ("indices", "weights", "obs", "act", "rew", "next_obs", "done", "probabilities")
-
-
-def py(kernel):
-    """The uncompiled kernel (the kernel itself when NUMBA_DISABLE_JIT=1)."""
-    return getattr(kernel, "py_func", kernel)
 
 
 def assert_same_batch(a, b):
@@ -56,115 +37,6 @@ def assert_same_state(a: dict, b: dict):
             assert x.dtype == y.dtype and np.array_equal(x, y), k
         else:
             assert x == y, k
-
-
-# --------------------------------------------------------------------------- kernels
-@st.composite
-def packed_state(draw):
-    """A random buffer: packed records/tree and the same data as separate arrays."""
-    n = draw(st.integers(1, 40))
-    o, a = draw(st.integers(1, 4)), draw(st.integers(1, 3))
-    with_min = draw(st.booleans())
-    tree = SumTree(n, min_tree=with_min)
-    masses = np.array(draw(st.lists(st.floats(1e-6, 1e3), min_size=n, max_size=n)))
-    tree.set(np.arange(n), masses)
-    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-    records = rng.normal(size=n * (2 * o + a + 1))
-    done = rng.random(n) < 0.5
-    meta = np.array([tree.size, o, a, int(with_min and draw(st.booleans()))], dtype=np.int64)
-    assert meta.shape == (META_LENGTH,)
-    return n, o, a, tree, records, done, meta
-
-
-def _unpacked(records, n, o, a):
-    obs, nxt, act, rew = py(record_views)(records, n, o, a)
-    return obs, act, rew, nxt
-
-
-@pytest.mark.kernel
-@given(
-    state=packed_state(),
-    u=st.lists(st.floats(0.0, 1.0, exclude_max=True), min_size=1, max_size=20),
-    beta=st.floats(0.0, 1.0),
-)
-def test_replay_sample_into_equals_replay_sample_compiled_and_uncompiled(state, u, beta):
-    n, o, a, tree, records, done, meta = state
-    K = len(u)
-    results = []
-    for f in (replay_sample_into, py(replay_sample_into)):
-        work = np.zeros(2 * K)
-        work[:K] = u
-        out = np.zeros(K * (2 * o + a + 2))
-        idx, od = np.zeros(K, np.int64), np.zeros(K, np.bool_)
-        assert f(tree.nodes, meta, records, done, work, beta, out, idx, od) == OK
-        results.append((work.copy(), out.copy(), idx.copy(), od.copy()))
-    for x, y in zip(*results, strict=True):
-        assert np.array_equal(x, y)
-    # The 19-argument kernel on the unpacked arrays gives the same bits.
-    ref = (
-        np.empty(K, np.int64),
-        np.empty(K),
-        np.empty(K),
-        np.empty((K, o)),
-        np.empty((K, a)),
-        np.empty(K),
-        np.empty((K, o)),
-        np.empty(K, np.bool_),
-    )
-    store = (*_unpacked(records, n, o, a), done)
-    glob = bool(meta[3])
-    assert (
-        replay_sample(tree.sums, tree.mins, tree.size, np.array(u), beta, glob, *store, *ref) == OK
-    )
-    work, out, idx, od = results[0]
-    o_obs, o_next, o_act, o_rew = record_views(out, K, o, a)
-    base = K * (2 * o + a + 1)
-    packed = (idx, out[base:], work[K:], o_obs, o_act, o_rew, o_next, od)
-    for x, y in zip(ref, packed, strict=True):
-        assert np.array_equal(x, y)
-    # A uniform outside [0, 1) is rejected before anything is written.
-    work = np.zeros(2 * K)
-    work[:K] = u
-    work[K - 1] = 1.0
-    out = np.zeros(K * (2 * o + a + 2))
-    idx, od = np.zeros(K, np.int64), np.zeros(K, np.bool_)
-    code = py(replay_sample_into)(tree.nodes, meta, records, done, work, beta, out, idx, od)
-    assert code == BAD_UNIFORM
-    assert not np.any(out) and not np.any(idx) and not np.any(od) and not np.any(work[K:])
-
-
-@pytest.mark.kernel
-@given(
-    state=packed_state(),
-    td=st.lists(st.floats(-50.0, 50.0), min_size=1, max_size=20),
-    picks=st.lists(st.integers(0, 39), min_size=20, max_size=20),
-    alpha=st.floats(0.0, 1.0),
-)
-def test_replay_update_into_equals_replay_update_compiled_and_uncompiled(state, td, picks, alpha):
-    n, o, a, tree, records, done, meta = state
-    K = len(td)
-    idx = np.array([p % n for p in picks[:K]], dtype=np.int64)
-    td = np.array(td)
-    eps, m_max = 1e-6, float(np.finfo(np.float64).max) / n
-    p0 = np.abs(np.random.default_rng(n).normal(size=n)) + eps
-    results = []
-    for f in (replay_update_into, py(replay_update_into)):
-        nodes, p = tree.nodes.copy(), p0.copy()
-        params = np.array([1.5, alpha, eps, m_max])
-        assert params.shape == (PARAM_LENGTH,)
-        assert f(nodes, meta, p, params, n, idx, td) == OK
-        results.append((nodes, p, params))
-    sums, mins, p, max_p = tree.sums.copy(), tree.mins.copy(), p0.copy(), np.array([1.5])
-    assert replay_update(sums, mins, tree.size, p, max_p, alpha, eps, m_max, n, idx, td) == OK
-    for nodes, pp, params in results:
-        assert np.array_equal(nodes, np.concatenate([sums, mins]))
-        assert np.array_equal(pp, p) and params[0] == max_p[0]
-    # An index outside [0, n) changes nothing.
-    nodes, pp, params = tree.nodes.copy(), p0.copy(), np.array([1.5, alpha, eps, m_max])
-    bad = idx.copy()
-    bad[-1] = n
-    assert py(replay_update_into)(nodes, meta, pp, params, n, bad, td) != OK
-    assert np.array_equal(nodes, tree.nodes) and np.array_equal(pp, p0) and params[0] == 1.5
 
 
 # --------------------------------------------------------------------------- buffers
@@ -218,6 +90,27 @@ def test_sample_into_is_bit_identical_to_sample(scheme, dtype):
     assert all(b is out.batch for b in seen)  # the reused batch, every time
     if scheme == "per+cla":
         assert ra.segmented and ra.counters["swaps"] > 0  # the swaps were exercised
+
+
+@pytest.mark.kernel
+@pytest.mark.parametrize("scheme", ["per", "per+cla"])
+def test_sample_into_uncompiled_gives_the_compiled_bits(scheme, monkeypatch):
+    """The fast path through the kernel's plain-Python twin (``py_func``): same bits."""
+    import refcla.replay.per as per
+
+    kernel = per.replay_sample
+    plain = getattr(kernel, "py_func", kernel)
+    for dtype in (np.float64, np.float32):
+        ra, rb = _filled(scheme, dtype), _filled(scheme, dtype)
+        oa, ob = ra.sample_buffer(8), rb.sample_buffer(8)
+        ga, gb = np.random.default_rng(5), np.random.default_rng(5)
+        compiled = _drive(ra, lambda r, beta, o=oa, g=ga: r.sample_into(o, g, beta), 40, 2)
+        monkeypatch.setattr(per, "replay_sample", plain)
+        uncompiled = _drive(rb, lambda r, beta, o=ob, g=gb: r.sample_into(o, g, beta), 40, 2)
+        monkeypatch.setattr(per, "replay_sample", kernel)
+        for a, b in zip(compiled, uncompiled, strict=True):
+            assert_same_batch(a, b)
+        assert_same_state(ra.state_dict(), rb.state_dict())
 
 
 @pytest.mark.kernel
@@ -338,23 +231,3 @@ def test_trainer_on_the_fast_path_gives_the_bits_of_the_safe_path(tmp_path):
     assert_same_state(fast.replay.state_dict(), safe.replay.state_dict())
     assert fast.sample_rng.bit_generator.state == safe.sample_rng.bit_generator.state
     assert fast.log.episodes == safe.log.episodes and fast.log.evals == safe.log.evals
-
-
-@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
-def test_a_copied_buffer_keeps_its_views_so_both_paths_see_one_state(how):
-    """Pickle/deepcopy copies views apart unless the buffer rebuilds them (FP2)."""
-    import copy
-    import pickle
-
-    r = _filled("per+cla", np.float64)
-    clone = pickle.loads(pickle.dumps(r)) if how == "pickle" else copy.deepcopy(r)
-    assert np.shares_memory(clone._obs, clone._records)
-    assert np.shares_memory(clone._max_p, clone._params)
-    assert np.shares_memory(clone.tree.sums, clone.tree.nodes)
-    ga, gb = np.random.default_rng(9), np.random.default_rng(9)
-    out = clone.sample_buffer(8)
-    safe = _drive(r, lambda b, beta: b.sample(8, ga, beta), 80, 3)
-    quick = _drive(clone, lambda b, beta: b.sample_into(out, gb, beta), 80, 3)
-    for a, b in zip(safe, quick, strict=True):
-        assert_same_batch(a, b)
-    assert_same_state(r.state_dict(), clone.state_dict())

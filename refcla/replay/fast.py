@@ -15,18 +15,13 @@ path gives it up explicitly:
 
 ``sample_into`` draws the K uniforms with ``rng.random(out=out.uniforms)``, which takes
 exactly the draws ``rng.random(K)`` takes (the same values, the same generator state
-afterwards), then runs the packed kernel ``replay_sample_into`` (nine arguments instead
-of nineteen) on them. The batch is therefore bit-identical to ``sample(K, rng, β)`` from
+afterwards), then runs ``sample``'s own kernel (``replay_sample``) on them into the
+preallocated arrays. The batch is therefore bit-identical to ``sample(K, rng, β)`` from
 the same generator state. ``sample_into_from_uniforms(out, β)`` uses the uniforms the
 caller wrote into ``out.uniforms`` (the analogue of ``sample_from_uniforms``).
 
 Every call overwrites the same arrays: ``out.batch`` (the ``Batch`` both methods
 return) is valid until the next call with ``out``. Copy what must outlive it.
-
-Layout: ``out.uniforms`` and ``out.batch.probabilities`` are the two halves of one float64
-``work`` array; ``obs``, ``next_obs``, ``act``, ``rew`` and ``weights`` are C-contiguous
-views of one flat block of the buffer's dtype (``refcla.replay.per_kernels.record_views``
-followed by the K weights); ``indices`` (int64) and ``done`` (bool) are arrays of their own.
 """
 
 from __future__ import annotations
@@ -46,7 +41,7 @@ class SampleBuffer:
     caller-owned draw buffer; ``batch`` the reused ``Batch`` its arrays back.
     """
 
-    __slots__ = ("batch_size", "spec", "uniforms", "batch", "_work", "_out", "_idx", "_done")
+    __slots__ = ("batch_size", "spec", "uniforms", "batch", "arrays")
 
     def __init__(
         self, batch_size: int, obs_dim: int, act_dim: int, dtype: type | np.dtype = np.float64
@@ -60,24 +55,21 @@ class SampleBuffer:
         self.batch_size = K
         #: (obs_dim, act_dim, dtype character): what ``sample_into`` compares.
         self.spec = (o, a, dt.char)
-        self._work = np.zeros(2 * K, dtype=np.float64)
-        self._out = np.zeros(K * (2 * o + a + 2), dtype=dt)
-        self._idx = np.zeros(K, dtype=np.int64)
-        self._done = np.zeros(K, dtype=np.bool_)
-        self.uniforms = self._work[:K]
-        out = self._out
-        n_obs = K * o
-        c = 2 * n_obs + K * a
-        self.batch = Batch(
-            self._idx,
-            out[c + K : c + 2 * K],
-            out[:n_obs].reshape(K, o),
-            out[2 * n_obs : c].reshape(K, a),
-            out[c : c + K],
-            out[n_obs : 2 * n_obs].reshape(K, o),
-            self._done,
-            self._work[K:],
+        self.uniforms = np.zeros(K, dtype=np.float64)
+        z = np.zeros
+        #: The kernel's outputs, in ``replay_sample``'s order.
+        self.arrays = (
+            z(K, np.int64),  # indices
+            z(K, dt),  # weights
+            z(K, np.float64),  # probabilities
+            z((K, o), dt),  # obs
+            z((K, a), dt),  # act
+            z(K, dt),  # rew
+            z((K, o), dt),  # next_obs
+            z(K, np.bool_),  # done
         )
+        idx, w, prob, obs, act, rew, nxt, done = self.arrays
+        self.batch = Batch(idx, w, obs, act, rew, nxt, done, prob)
 
     def __repr__(self) -> str:
         o, a, char = self.spec

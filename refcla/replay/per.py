@@ -82,12 +82,10 @@ aliases another one. The fast path, which ``Trainer`` uses, writes into a caller
     batch = buf.sample_into(out, rng, β)  # per step: out.batch, overwritten next call
 
 It takes the same draws (``rng.random(out=out.uniforms)``, equal to ``rng.random(K)``,
-leaving the generator in the same state) and runs the same arithmetic through a packed
-kernel with 9 arguments instead of 19, so its batch is bit-identical to ``sample``'s;
+leaving the generator in the same state) and runs the same kernel on them, so its batch
+is bit-identical to ``sample``'s; it only skips the eight fresh arrays.
 ``sample_into_from_uniforms(out, β)`` reads the uniforms the caller wrote into
-``out.uniforms``. To pack the arguments, the storage ``obs``, ``next_obs``, ``act`` and
-``rew`` are views of one block ``_records`` and the two trees views of
-``SumTree.nodes``; ``update_priorities`` takes the packed kernel (7 arguments) too.
+``out.uniforms``.
 
 The kernels are in ``refcla.replay.per_kernels``; this module validates at the edge.
 """
@@ -115,23 +113,11 @@ from refcla.replay.per_checkpoint import STATE_FORMAT, PerCheckpoint  # noqa: F4
 from refcla.replay.per_kernels import (
     BAD_INDEX,
     BAD_TD,
-    META_ACT_DIM,
-    META_GLOBAL,
-    META_LENGTH,
-    META_OBS_DIM,
-    META_SIZE,
     OK,
-    PARAM_ALPHA,
-    PARAM_EPS,
-    PARAM_LENGTH,
-    PARAM_M_MAX,
-    PARAM_MAX_P,
     WRITE_FIELDS,
     replay_sample,
-    replay_sample_into,
     replay_swap_rows,
     replay_update,
-    replay_update_into,
     replay_write,
 )
 from refcla.replay.sumtree import SumTree
@@ -256,10 +242,11 @@ class PrioritizedReplay(PerCheckpoint):
         self.epsilon = float(config.epsilon)
         self.dtype = dt
         self.weight_norm = config.weight_norm
-        # Structure of arrays: obs, next_obs, act and rew are C-contiguous views of one
-        # block (``per_kernels.record_views``), so the packed kernels take one argument.
-        o, a = self.obs_dim, self.act_dim
-        self._records = np.zeros(n * (2 * o + a + 1), dtype=dt)
+        # Structure of arrays.
+        self._obs = np.zeros((n, self.obs_dim), dtype=dt)
+        self._act = np.zeros((n, self.act_dim), dtype=dt)
+        self._rew = np.zeros(n, dtype=dt)
+        self._next_obs = np.zeros((n, self.obs_dim), dtype=dt)
         self._done = np.zeros(n, dtype=np.bool_)
         self._p = np.zeros(n, dtype=np.float64)
         self._global = config.weight_norm == "global"
@@ -268,69 +255,18 @@ class PrioritizedReplay(PerCheckpoint):
         # min tree is kept only when something reads it (global IS weights, or the
         # "replace the smallest" policy).
         self.tree = SumTree(n, min_tree=self._global or self._smallest)
+        # Historical maximum priority, p_1 = 1 (Alg. 1 l. 3).
+        self._max_p = np.ones(1, dtype=np.float64)
         # Largest admissible mass: N of them still sum to a finite total.
         self._m_max = float(np.finfo(np.float64).max) / n
-        # The packed kernels' fixed inputs (refcla.replay.per_kernels META_*, PARAM_*).
-        self._meta = np.zeros(META_LENGTH, dtype=np.int64)
-        self._meta[META_SIZE] = self.tree.size
-        self._meta[META_OBS_DIM] = o
-        self._meta[META_ACT_DIM] = a
-        self._meta[META_GLOBAL] = int(self._global)
-        self._params = np.zeros(PARAM_LENGTH, dtype=np.float64)
-        self._params[PARAM_ALPHA] = self.alpha
-        self._params[PARAM_EPS] = self.epsilon
-        self._params[PARAM_M_MAX] = self._m_max
-        # Historical maximum priority, p_1 = 1 (Alg. 1 l. 3); a view of the params.
-        self._params[PARAM_MAX_P] = 1.0
         self._wp = 0  # Alg. 1 l. 4: kappa = 0
         self._size = 0
         self._steps = 0
         self.lifetime: LifetimeTracker | None = LifetimeTracker(n) if track else None
         self._bind_kernel_args()
 
-    #: Attributes that are views or argument tuples, rebuilt by ``_bind_kernel_args``.
-    _DERIVED = (
-        "_obs",
-        "_next_obs",
-        "_act",
-        "_rew",
-        "_max_p",
-        "_sample_args",
-        "_store",
-        "_limit",
-        "_obs_shape",
-        "_act_shape",
-        "_spec",
-        "_fast_store",
-        "_fast_update",
-        "_write_args",
-        "_update_args",
-    )
-
-    def __getstate__(self) -> dict[str, object]:
-        """Pickle and ``copy`` support: the views are rebuilt, not copied apart."""
-        state = self.__dict__.copy()
-        for name in self._DERIVED:
-            del state[name]
-        return state
-
-    def __setstate__(self, state: dict[str, object]) -> None:
-        self.__dict__.update(state)
-        self._bind_kernel_args()
-
     def _bind_kernel_args(self) -> None:
-        """The storage views and the kernels' fixed leading arguments (the buffer's arrays).
-
-        ``_obs``, ``_next_obs``, ``_act`` and ``_rew`` are views of ``_records``, and
-        ``_max_p`` of ``_params``: the separate and the packed kernels see one state.
-        """
-        n, o, a = self._capacity, self.obs_dim, self.act_dim
-        rec = self._records
-        self._obs = rec[: n * o].reshape(n, o)
-        self._next_obs = rec[n * o : 2 * n * o].reshape(n, o)
-        self._act = rec[2 * n * o : n * (2 * o + a)].reshape(n, a)
-        self._rew = rec[n * (2 * o + a) :]
-        self._max_p = self._params[PARAM_MAX_P : PARAM_MAX_P + 1]
+        """The kernels' fixed leading arguments (the same array objects as the buffer's)."""
         t = self.tree
         self._sample_args = (t.sums, t.mins, t.size)
         self._store = (self._obs, self._act, self._rew, self._next_obs, self._done)
@@ -338,8 +274,6 @@ class PrioritizedReplay(PerCheckpoint):
         self._obs_shape = (self.obs_dim,)
         self._act_shape = (self.act_dim,)
         self._spec = (self.obs_dim, self.act_dim, self.dtype.char)
-        self._fast_store = (t.nodes, self._meta, self._records, self._done)
-        self._fast_update = (t.nodes, self._meta, self._p, self._params)
         self._write_args = (
             *self._store,
             self._p,
@@ -576,7 +510,7 @@ class PrioritizedReplay(PerCheckpoint):
 
         Draws ``rng.random(out=out.uniforms)`` (the same draws, and the same generator
         state afterwards, as ``rng.random(batch_size)``) and fills ``out.batch``, which it
-        returns, in one compiled call. The batch is bit-identical to ``sample``'s from
+        returns, with ``sample``'s kernel. The batch is bit-identical to ``sample``'s from
         the same generator state, and it is overwritten by the next call with ``out``.
         Invalid arguments raise before any draw is taken, and nothing changes.
         """
@@ -590,9 +524,10 @@ class PrioritizedReplay(PerCheckpoint):
             beta = self._check_sample_into(out, beta)
         if type(rng) is not _GENERATOR:
             check_rng(rng)
-        rng.random(out=out.uniforms)
+        u = out.uniforms
+        rng.random(out=u)
         # Uniforms from Generator.random lie in [0, 1): the status is always OK.
-        replay_sample_into(*self._fast_store, out._work, beta, out._out, out._idx, out._done)
+        replay_sample(*self._sample_args, u, beta, self._global, *self._store, *out.arrays)
         return out.batch
 
     def sample_into_from_uniforms(self, out: SampleBuffer, beta: float) -> Batch:
@@ -602,7 +537,8 @@ class PrioritizedReplay(PerCheckpoint):
         is ``sample_into``. Uniforms outside [0, 1) raise and leave ``out`` unchanged.
         """
         beta = self._check_sample_into(out, beta)
-        code = replay_sample_into(*self._fast_store, out._work, beta, out._out, out._idx, out._done)
+        u = out.uniforms
+        code = replay_sample(*self._sample_args, u, beta, self._global, *self._store, *out.arrays)
         if code != OK:  # BAD_UNIFORM
             raise ValueError("uniforms must lie in [0, 1)")
         return out.batch
@@ -641,7 +577,7 @@ class PrioritizedReplay(PerCheckpoint):
 
     def _set_priorities(self, idx: np.ndarray, td: np.ndarray) -> None:
         """Eq. (6) at valid-typed ``idx``/``td``; the kernel checks the values (raises)."""
-        code = replay_update_into(*self._fast_update, self._size, idx, td)
+        code = replay_update(*self._update_args, self._size, idx, td)
         if code != OK:
             self._update_failed(code)
 
@@ -677,7 +613,7 @@ class PrioritizedReplay(PerCheckpoint):
             or td.shape != idx.shape
         ):
             idx, td = self._coerce_update(indices, td_errors)
-        code = replay_update_into(*self._fast_update, self._size, idx, td)
+        code = replay_update(*self._update_args, self._size, idx, td)
         if code != OK:
             self._update_failed(code)
 

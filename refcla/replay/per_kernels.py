@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from refcla.replay.sumtree import tree_descend, tree_fix_paths, tree_set_one, tree_views
+from refcla.replay.sumtree import tree_descend, tree_fix_paths, tree_set_one
 
 __all__ = [
     "OK",
@@ -27,23 +27,10 @@ __all__ = [
     "BAD_REW",
     "BAD_NEXT_OBS",
     "WRITE_FIELDS",
-    "META_SIZE",
-    "META_OBS_DIM",
-    "META_ACT_DIM",
-    "META_GLOBAL",
-    "META_LENGTH",
-    "PARAM_MAX_P",
-    "PARAM_ALPHA",
-    "PARAM_EPS",
-    "PARAM_M_MAX",
-    "PARAM_LENGTH",
     "replay_sample",
-    "replay_sample_into",
     "replay_update",
-    "replay_update_into",
     "replay_write",
     "replay_swap_rows",
-    "record_views",
 ]
 
 #: Status codes the kernels return: success.
@@ -63,21 +50,6 @@ BAD_REW = 3
 BAD_NEXT_OBS = 4
 #: Field named by each ``replay_write`` code (``WRITE_FIELDS[code - 1]``).
 WRITE_FIELDS = ("obs", "act", "rew", "next_obs")
-
-#: ``meta`` (int64) of the packed kernels: the tree's leaf count (``size``), the record
-#: shape and the weight normalisation (1 = global), fixed when the buffer is built.
-META_SIZE = 0
-META_OBS_DIM = 1
-META_ACT_DIM = 2
-META_GLOBAL = 3
-META_LENGTH = 4
-#: ``params`` (float64) of the packed update: the historical maximum priority (the
-#: buffer's ``max_p`` is a view of entry 0), α, ε and the largest admissible mass.
-PARAM_MAX_P = 0
-PARAM_ALPHA = 1
-PARAM_EPS = 2
-PARAM_M_MAX = 3
-PARAM_LENGTH = 4
 
 
 @njit(cache=True)
@@ -260,88 +232,3 @@ def replay_swap_rows(obs, act, rew, next_obs, done, p, a, b):
         t2 = p[i]
         p[i] = p[j]
         p[j] = t2
-
-
-@njit(cache=True)
-def record_views(records, n, obs_dim, act_dim):
-    """``(obs, next_obs, act, rew)`` of ``n`` rows as views of one flat block.
-
-    The block holds, one after the other, ``obs`` (n, obs_dim), ``next_obs``
-    (n, obs_dim), ``act`` (n, act_dim) and ``rew`` (n,), each C-contiguous: the layout
-    of a buffer's storage and of a ``SampleBuffer``'s output (which adds the weights).
-    """
-    a = n * obs_dim
-    b = 2 * a
-    c = b + n * act_dim
-    obs = records[:a].reshape((n, obs_dim))
-    next_obs = records[a:b].reshape((n, obs_dim))
-    act = records[b:c].reshape((n, act_dim))
-    return obs, next_obs, act, records[c : c + n]
-
-
-@njit(cache=True)
-def replay_sample_into(nodes, meta, records, done, work, beta, out, out_idx, out_done):
-    """``replay_sample`` with its arrays packed: 9 arguments instead of 19 (fast path).
-
-    ``nodes`` is the ``SumTree.nodes`` block, ``meta`` the int64 layout (``META_*``),
-    ``records`` / ``done`` the buffer's storage (``record_views``), ``work`` a float64
-    array of length 2K holding the K uniforms then (output) the K probabilities P(j),
-    ``out`` the flat output block of ``record_views(out, K, ...)`` followed by the K
-    weights, ``out_idx`` (K,) int64 and ``out_done`` (K,) bool. The arithmetic is
-    ``replay_sample``'s own (it is called), so the bits are the same. Returns ``OK`` or
-    ``BAD_UNIFORM`` (nothing written).
-    """
-    size = meta[META_SIZE]
-    obs_dim = meta[META_OBS_DIM]
-    act_dim = meta[META_ACT_DIM]
-    K = out_idx.shape[0]
-    sums, mins = tree_views(nodes, size)
-    obs, next_obs, act, rew = record_views(records, done.shape[0], obs_dim, act_dim)
-    o_obs, o_next, o_act, o_rew = record_views(out, K, obs_dim, act_dim)
-    base = K * (2 * obs_dim + act_dim + 1)
-    return replay_sample(
-        sums,
-        mins,
-        size,
-        work[:K],
-        beta,
-        meta[META_GLOBAL] != 0,
-        obs,
-        act,
-        rew,
-        next_obs,
-        done,
-        out_idx,
-        out[base : base + K],
-        work[K:],
-        o_obs,
-        o_act,
-        o_rew,
-        o_next,
-        out_done,
-    )
-
-
-@njit(cache=True)
-def replay_update_into(nodes, meta, p, params, n_filled, indices, td_errors):
-    """``replay_update`` with its arrays packed: 7 arguments instead of 11.
-
-    ``nodes`` and ``meta`` as in ``replay_sample_into``; ``params`` the float64
-    ``PARAM_*`` block, whose entry ``PARAM_MAX_P`` is the historical maximum (updated in
-    place). Same checks, status codes and bits as ``replay_update`` (which it calls).
-    """
-    size = meta[META_SIZE]
-    sums, mins = tree_views(nodes, size)
-    return replay_update(
-        sums,
-        mins,
-        size,
-        p,
-        params[PARAM_MAX_P : PARAM_MAX_P + 1],
-        params[PARAM_ALPHA],
-        params[PARAM_EPS],
-        params[PARAM_M_MAX],
-        n_filled,
-        indices,
-        td_errors,
-    )

@@ -18,10 +18,6 @@ and ``2i + 1``, and leaf ``j`` lives at node ``size + j``. Node 0 is unused. Lea
 were never set (including the padding leaves ``capacity .. size - 1``) hold 0 in the sum
 tree and ``+inf`` in the min tree, so they carry no mass and are never the minimum.
 
-``SumTree`` allocates both in one float64 block ``nodes`` (``sums`` is its first
-``2 * size`` entries, ``mins`` the rest), so that a kernel can take the two trees as
-one argument (``tree_views``).
-
 The min tree is optional in the kernels: pass an empty ``mins`` array (length 0) and
 only the sum tree is maintained. ``PrioritizedReplay`` does so unless it needs the
 minimum (global IS-weight normalisation, or "replace the smallest" replacement); the
@@ -67,7 +63,6 @@ __all__ = [
     "SumTree",
     "tree_size",
     "tree_depth",
-    "tree_views",
     "tree_descend",
     "tree_fix_paths",
     "tree_set",
@@ -95,15 +90,6 @@ def tree_depth(size):
         size >>= 1
         depth += 1
     return depth
-
-
-@njit(cache=True)
-def tree_views(nodes, size):
-    """``(sums, mins)`` as views of a ``SumTree.nodes`` block of a tree of ``size`` leaves.
-
-    ``mins`` is empty when the block holds no min tree (length ``2 * size``).
-    """
-    return nodes[: 2 * size], nodes[2 * size :]
 
 
 @njit(cache=True)
@@ -300,24 +286,11 @@ class SumTree:
     def __init__(self, capacity: int, min_tree: bool = True) -> None:
         self.capacity = check_int(capacity, "capacity", 1)
         self.size = tree_size(self.capacity)
-        with_min = check_bool(min_tree, "min_tree")
-        # One block holds both trees (``sums`` then ``mins``), so that a kernel takes
-        # them as one argument (``nodes``); ``sums`` and ``mins`` are views of it.
-        self.nodes = np.zeros((4 if with_min else 2) * self.size, dtype=np.float64)
-        self.sums = self.nodes[: 2 * self.size]
-        self.mins = self.nodes[2 * self.size :]
-        self.mins[...] = np.inf
-
-    def __getstate__(self) -> dict[str, object]:
-        """Pickle and ``copy`` support: ``sums`` and ``mins`` are rebuilt as views."""
-        state = self.__dict__.copy()
-        del state["sums"], state["mins"]
-        return state
-
-    def __setstate__(self, state: dict[str, object]) -> None:
-        self.__dict__.update(state)
-        self.sums = self.nodes[: 2 * self.size]
-        self.mins = self.nodes[2 * self.size :]
+        self.sums = np.zeros(2 * self.size, dtype=np.float64)
+        if check_bool(min_tree, "min_tree"):
+            self.mins = np.full(2 * self.size, np.inf, dtype=np.float64)
+        else:
+            self.mins = np.empty(0, dtype=np.float64)
 
     @property
     def leaves(self) -> np.ndarray:

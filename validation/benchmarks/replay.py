@@ -150,7 +150,8 @@ def bench_cycles(sizes: list[int], repeats: int, block: int, seed: int = 0) -> l
         tds = np.abs(rng.normal(size=(block, K)))
         # The floor, in the same alternation: the compiled cycle (both kernels from a
         # Numba loop over the block) plus the block's Generator draws into the buffer.
-        compiled, args = _compiled_cycles(), _compiled_cycle_args(ours, out, rng, block, tds)
+        compiled = _compiled_cycles()
+        args = _compiled_cycle_args(ours, ours.sample_buffer(K), rng.random((block, K)), tds)
         draw_rng = np.random.default_rng(seed + 2)
 
         def block_compiled(_tds, compiled=compiled, args=args):
@@ -197,8 +198,8 @@ def bench_cycles(sizes: list[int], repeats: int, block: int, seed: int = 0) -> l
 
 
 def _nothing_kernels():
-    """Numba functions that do nothing, with the arities of the kernels (and one that
-    takes a ``Generator``: the cost of drawing inside the compiled call)."""
+    """Numba functions that do nothing, with the arities of the sample and update kernels
+    (and one that takes a ``Generator``: the cost of drawing inside the compiled call)."""
     from numba import njit
 
     @njit
@@ -210,65 +211,48 @@ def _nothing_kernels():
         return 0
 
     @njit
-    def nothing9(a, b, c, d, e, f, g, h, i):
-        return 0
-
-    @njit
-    def nothing7(a, b, c, d, e, f, g):
-        return 0
-
-    @njit
     def nothing_generator(rng):
         return 0
 
-    return nothing19, nothing11, nothing9, nothing7, nothing_generator
+    return nothing19, nothing11, nothing_generator
 
 
 def _compiled_cycles():
-    """A Numba loop running the packed sample and update kernels back to back over a
-    block: the compiled work of the cycle, in the cycle's own cache state, with no Python
-    in it (the packed kernels call the 19- and 11-argument ones: the same work)."""
+    """A Numba loop running the sample and update kernels back to back over a block: the
+    compiled work of the cycle, in the cycle's own cache state, with no Python in it."""
     from numba import njit
 
-    from refcla.replay.per_kernels import replay_sample_into, replay_update_into
+    from refcla.replay.per import replay_sample, replay_update
 
     @njit
-    def cycles(nodes, meta, records, done, p, params, n_filled, uniforms, beta, work, out,
-               out_idx, out_done, tds):  # fmt: skip
-        K = out_idx.shape[0]
+    def cycles(sums, mins, size, uniforms, beta, glob, obs, act, rew, nxt, done,
+               idx, w, prob, o_obs, o_act, o_rew, o_nxt, o_done,
+               p, max_p, alpha, eps, m_max, n_filled, tds):  # fmt: skip
         for i in range(uniforms.shape[0]):
-            work[:K] = uniforms[i]
-            replay_sample_into(nodes, meta, records, done, work, beta, out, out_idx, out_done)
-            replay_update_into(nodes, meta, p, params, n_filled, out_idx, tds[i])
+            replay_sample(sums, mins, size, uniforms[i], beta, glob, obs, act, rew, nxt, done,
+                          idx, w, prob, o_obs, o_act, o_rew, o_nxt, o_done)  # fmt: skip
+            replay_update(sums, mins, size, p, max_p, alpha, eps, m_max, n_filled, idx, tds[i])
         return 0
 
     return cycles
 
 
-def _compiled_cycle_args(buf, sb, rng, block: int, tds: np.ndarray) -> tuple:
-    """The arguments of :func:`_compiled_cycles` for ``buf`` and its ``SampleBuffer``."""
-    nodes, meta, records, done = buf._fast_store
-    _, _, p, params = buf._fast_update
-    uniforms = rng.random((block, K))
-    head = (nodes, meta, records, done, p, params, buf.size, uniforms, BETA)
-    return (*head, sb._work, sb._out, sb._idx, sb._done, tds)
+def _compiled_cycle_args(buf, sb, uniforms: np.ndarray, tds: np.ndarray) -> tuple:
+    """The arguments of :func:`_compiled_cycles` for ``buf``, writing into ``sb``."""
+    pre, store, upd = buf._sample_args, buf._store, buf._update_args
+    return (*pre, uniforms, BETA, buf._global, *store, *sb.arrays, *upd[3:], buf.size, tds)
 
 
 def _parts(buf, g, uniforms, batches, tds):
     """The pieces of one cycle, each a function that runs them over the whole block."""
-    from refcla.replay.per_kernels import replay_sample, replay_sample_into, replay_update_into
+    from refcla.replay.per import replay_sample, replay_update
 
-    nothing19, nothing11, nothing9, nothing7, nothing_generator = _nothing_kernels()
+    nothing19, nothing11, nothing_generator = _nothing_kernels()
     cycles = _compiled_cycles()
-    out = buf._draw(uniforms[0], BETA)
-    outs = (out.indices, out.weights, out.probabilities, out.obs, out.act, out.rew)
-    outs = outs + (out.next_obs, out.done)
-    pre, store = buf._sample_args, buf._store
-    fast_store, fast_update = buf._fast_store, buf._fast_update
     sb = buf.sample_buffer(K)
-    packed_out = (sb._out, sb._idx, sb._done)
-    cycle_args = (*fast_store, *fast_update[2:], buf.size, uniforms, BETA)
-    cycle_args += (sb._work, *packed_out, tds)
+    outs = sb.arrays
+    cycle_args = _compiled_cycle_args(buf, sb, uniforms, tds)
+    pre, store, upd = buf._sample_args, buf._store, buf._update_args
     row_obs, row_act = np.full(OBS_DIM, 0.25), np.full(ACT_DIM, -0.5)
     block = uniforms.shape[0]
 
@@ -292,9 +276,6 @@ def _parts(buf, g, uniforms, batches, tds):
 
         return run
 
-    def fill(i):
-        sb.uniforms[:] = uniforms[i]
-
     return {
         "compiled cycle": lambda: cycles(*cycle_args),
         "rng.random(64)": each(lambda i: g.random(K)),
@@ -303,25 +284,14 @@ def _parts(buf, g, uniforms, batches, tds):
         "dispatch, 19 args": each(
             lambda i: nothing19(*pre, uniforms[i], BETA, False, *store, *outs)
         ),
-        "dispatch, 9 args": each(lambda i: nothing9(*fast_store, sb._work, BETA, *packed_out)),
         "dispatch, a Generator": each(lambda i: nothing_generator(g)),
         "sample kernel": each(
             lambda i: replay_sample(*pre, uniforms[i], BETA, False, *store, *outs)
         ),
-        "packed sample kernel": each(
-            lambda i: (fill(i), replay_sample_into(*fast_store, sb._work, BETA, *packed_out))
-        ),
         "sample()": each(lambda i: buf.sample(K, g, BETA)),
         "sample_into()": each(lambda i: buf.sample_into(sb, g, BETA)),
-        "dispatch, 11 args": each(
-            lambda i: nothing11(*buf._update_args, buf.size, batches[i].indices, tds[i])
-        ),
-        "dispatch, 7 args": each(
-            lambda i: nothing7(*fast_update, buf.size, batches[i].indices, tds[i])
-        ),
-        "packed update kernel": each(
-            lambda i: replay_update_into(*fast_update, buf.size, batches[i].indices, tds[i])
-        ),
+        "dispatch, 11 args": each(lambda i: nothing11(*upd, buf.size, batches[i].indices, tds[i])),
+        "update kernel": each(lambda i: replay_update(*upd, buf.size, batches[i].indices, tds[i])),
         "update_priorities()": each(lambda i: buf.update_priorities(batches[i].indices, tds[i])),
         "add()": each(lambda i: buf.add(row_obs, row_act, 0.5, row_obs, False)),
     }
@@ -333,7 +303,7 @@ def bench_breakdown(sizes: list[int], repeats: int, block: int = 2000, seed: int
 
     ``dispatch`` is a Numba function that does nothing, called with the same arguments as
     the kernel: the cost of crossing from Python into compiled code. ``compiled cycle``
-    runs both packed kernels from a Numba loop (:func:`_compiled_cycles`).
+    runs both kernels from a Numba loop (:func:`_compiled_cycles`).
     """
     rng = np.random.default_rng(seed)
     rows = []
@@ -528,7 +498,6 @@ buf.sample_into(out, rng, 0.4)
 t5 = time.perf_counter()
 from refcla.replay import per as replay
 hit = int(bool(replay.replay_sample.stats.cache_hits))
-hit = hit and int(bool(replay.replay_sample_into.stats.cache_hits))
 print(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, hit)
 """
 
