@@ -12,7 +12,7 @@ memory M of Table I in the legend):
   not squash the other arms);
 * bottom, the **evaluation metric**: the deterministic evaluation return on the grid
   k · eval_every (each evaluation at the grid point that triggered it, ``eval_matrix``),
-  the same way.
+  the same way, on a log axis (symlog if a quartile is <= 0).
 
 Tables (``validation/figures/``): ``fig6_v1_curves.csv`` (task, label, curve, x, mean,
 BCa interval of the mean, median, quartiles, n), ``fig6_v1_runs.csv`` (every run's
@@ -201,7 +201,16 @@ def main(argv: list[str] | None = None) -> int:
         ax.set_xlabel("training episode")
         ax.set_ylabel(f"episode return (trailing mean of {args.window})")
         ax.legend(loc="upper left", fontsize=8)
-        bx.set_title(f"{head}\ndeterministic evaluation return; band: interquartile range")
+        # Log axis (symlog if a value is <= 0): the arms that learn little stay readable
+        # beside one that reaches the target (decision VA5).
+        low = [row["q25"] for row in curves if row["task"] == task and row["curve"] == "eval_step"]
+        if low and np.nanmin(low) > 0:
+            bx.set_yscale("log")
+        else:
+            bx.set_yscale("symlog", linthresh=10.0)
+        bx.set_title(
+            f"{head}\ndeterministic evaluation return (log axis); band: interquartile range"
+        )
         bx.set_xlabel("environment step")
         bx.set_ylabel("evaluation return (mean of the evaluation episodes)")
         bx.legend(loc="upper left", fontsize=8)
