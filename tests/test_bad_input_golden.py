@@ -133,10 +133,10 @@ def test_a_wrong_schema_version_with_a_rehashed_manifest(tmp_path):
     folder = _copy(tmp_path)
     path = folder / "beta.json"
     doc = _doc(path)
-    doc["schema"] = "golden-v2.json"
+    doc["schema"] = "golden-v9.json"
     path.write_text(dumps(doc), encoding="utf-8")
     _rehash(folder)
-    _fails(folder, GoldenFormatError, "beta.json: unknown schema version 'golden-v2.json'")
+    _fails(folder, GoldenFormatError, "beta.json: unknown schema version 'golden-v9.json'")
 
 
 def test_a_float_given_for_an_integer_output(tmp_path):

@@ -213,8 +213,43 @@ def test_a_float32_port_passes_every_case_that_applies_under_float32(port32):
     assert "no a-priori float32 bound for ou_noise" in results["noise", 1]
 
 
+def _widened(outputs):
+    """The outputs with every float32 value cast to float64 (the values unchanged)."""
+    if isinstance(outputs, dict):
+        return {k: _widened(v) for k, v in outputs.items()}
+    if isinstance(outputs, list):
+        return [_widened(v) for v in outputs]
+    if isinstance(outputs, np.ndarray | np.floating) and outputs.dtype == F32:
+        return outputs.astype(np.float64)
+    return outputs
+
+
+class _Widened:
+    """The float32 port, its float32 outputs sent as float64 (decision PK5 aside)."""
+
+    def __init__(self, port):
+        self.port = port
+
+    def __getattr__(self, name):
+        fn = getattr(self.port, name)
+        return lambda **kw: _widened(fn(**kw))
+
+
+def test_the_float64_profile_refuses_float32_outputs_by_their_dtype(port32):
+    """PK5: under the float64 profile a float output sent as float32 fails and says so,
+    even where its values are exact (the dyadic sum-tree case 3)."""
+    results = _check(port32, "float64", units=("sumtree",))
+    verdicts = results["sumtree", 3]
+    assert {k for k, v in verdicts.items() if v.status == "fail"} == {"leaves", "min", "total"}
+    assert "returned as float32" in verdicts["leaves"].detail
+    assert "declare precision float32" in verdicts["leaves"].detail
+    assert verdicts["indices"].status == "pass"  # integers are not concerned
+    widened = _check(_Widened(port32), "float64", units=("sumtree",))["sumtree", 3]
+    assert all(v.status == "pass" for v in widened.values())
+
+
 def test_the_same_port_fails_the_float64_profile_where_float32_rounding_shows(port32):
-    failing = _failing(_check(port32, "float64"))
+    failing = _failing(_check(_Widened(port32), "float64"))
     # Rounded sums, priorities, P(j), weights, beta and F(i): beyond float64 tolerances.
     assert failing["sumtree", 18] == ["total"]
     assert "priorities" in failing["sampling", 1]

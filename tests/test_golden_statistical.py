@@ -284,13 +284,41 @@ def test_default_power_table_figures():
     assert rows["paper"]["draws"] == 128_000
     assert 0.04 < rows["paper"]["alpha_up"] < 0.07  # the docs' table
     assert rows["steep"]["first_leaf"] < 0.05
-    assert all(r["power_alpha_plus_0.1"] > 0.999 for r in rows.values())
-    assert all(r["power_proportional_to_p"] > 0.999 for r in rows.values())
+    # The three frequency scenarios; "single" (batches of one, decision PK6) is there for
+    # the lone IS weight and the support, its 2000 draws are a weak frequency test.
+    frequency = [rows[name] for name in ("paper", "filling", "steep")]
+    assert all(r["power_alpha_plus_0.1"] > 0.999 for r in frequency)
+    assert all(r["power_proportional_to_p"] > 0.999 for r in frequency)
+    assert rows["single"]["draws"] == 2000 and rows["single"]["bins"] == 4
+    assert rows["single"]["power_alpha_plus_0.1"] < 0.5
+
+
+def test_a_float32_weight_fails_under_float64_and_passes_under_float32():
+    """PK5/PK6: a port that hands back a float32 IS weight (TorchRL's float64 buffer at
+    batch size 1) fails the weights check of the float64 profile, with the dtype named."""
+
+    class Narrow(RefclaSampler):
+        def sample_indices(self, **kw):
+            out = super().sample_indices(**kw)
+            if kw["batch_size"] == 1:
+                out["weights"] = out["weights"].astype(np.float32)
+            return out
+
+    report = run(PythonClient(Narrow(), name="narrow"), n_batches=200)
+    by_name = {r.scenario.name: r.checks for r in report.results}
+    status, detail = by_name["single"]["weights"]
+    assert status == "fail" and "returned as float32" in detail
+    assert all(by_name[n]["weights"][0] == "pass" for n in ("paper", "filling", "steep"))
+    doc = report.to_json()
+    single = next(s for s in doc["scenarios"] if s["name"] == "single")
+    assert single["checks"]["weights"]["category"] == "unexplained"
+    relaxed = run(PythonClient(Narrow(), name="narrow"), n_batches=200, precision="float32")
+    assert {r.scenario.name: r.checks for r in relaxed.results}["single"]["weights"][0] == "pass"
 
 
 def test_the_cli_entry_point(capsys):
     assert main(["--batches", "20"]) == 0
-    assert "statistical mode, 3 scenarios x 20 batches of 64" in capsys.readouterr().out
+    assert "statistical mode, 4 scenarios x 20 batches of 64 (single: 1)" in capsys.readouterr().out
     assert main(["--power", "--batches", "20"]) == 0
     assert "smallest deviations" in capsys.readouterr().out
     assert main(["--batches", "0"]) == 2

@@ -15,6 +15,9 @@ before the first case. Every key is optional; leaving one out means "as refcla":
                                         # replacement="smallest" are n/a
         "injectable_randomness": True,  # False: outputs that depend on given draws are n/a
         "sampler": "stratified",        # or "iid": the sampler does not stratify
+        "interval": "(lo, hi]",         # a query on a prefix sum goes to the lower leaf
+        "min_of": "positive leaves",    # the min tree skips leaves of zero mass
+        "precision": "float32",         # compare with the float32 profile by default
         "methods": {
             "stratified_sample": {
                 "inputs": {"weight_norm": ["global"],          # allowed values
@@ -27,8 +30,10 @@ before the first case. Every key is optional; leaving one out means "as refcla":
 
 A case whose inputs fall outside a declared input constraint is n/a as a whole; an
 output declared absent (or implied absent by a feature) is n/a in every case. The
-report and the exit code count only what applies. Later sections of the kit add
-top-level keys (precision, conventions) to :data:`FEATURES`.
+report and the exit code count only what applies. ``interval`` and ``min_of`` declare a
+design difference whose expected outputs the kit derives itself
+(:mod:`refcla.golden.declared`); ``precision`` picks the comparison profile
+(:mod:`refcla.golden.precision`) when ``--precision`` is not given.
 """
 
 from __future__ import annotations
@@ -57,6 +62,10 @@ FEATURES: dict[str, tuple[tuple[Any, ...], Any]] = {
     "min_tree": ((True, False), True),
     "injectable_randomness": ((True, False), True),
     "sampler": (("stratified", "iid"), "stratified"),
+    # decisions PK2, PK3: the search interval, the min tree's range, the precision
+    "interval": (("[lo, hi)", "(lo, hi]"), "[lo, hi)"),
+    "min_of": (("all leaves", "positive leaves"), "all leaves"),
+    "precision": (("float64", "float32"), "float64"),
 }
 
 #: Per method, the outputs that are a function of the random draws the case feeds in
@@ -125,6 +134,28 @@ class Capabilities:
         if rule is None:
             return list(candidates)
         return [c for c in candidates if _satisfies(c, rule[0])]
+
+    def pick(self, method: str, name: str, preferred: float) -> float:
+        """``preferred`` if the adapter accepts it as numeric input ``name`` of
+        ``method``, else a value it declares: the first of a list, or ``preferred``
+        moved into a declared range (to the nearest bound, one ulp inside a strict one).
+        The conformance suite and the statistical mode draw ε this way (decision PK7)."""
+        rule = self._constraints(method).get(name)
+        if rule is None or _satisfies(preferred, rule[0]):
+            return preferred
+        if not isinstance(rule[0], Mapping):
+            return float(next(v for v in rule[0] if isinstance(v, int | float)))
+        r = rule[0]
+        v = float(preferred)
+        if "min" in r:
+            v = max(v, r["min"])
+        if "gt" in r and v <= r["gt"]:
+            v = math.nextafter(r["gt"], math.inf)
+        if "max" in r:
+            v = min(v, r["max"])
+        if "lt" in r and v >= r["lt"]:
+            v = math.nextafter(r["lt"], -math.inf)
+        return v
 
     def bounds(self, method: str, name: str) -> dict[str, float]:
         """The numeric range declared for input ``name`` (empty if none)."""

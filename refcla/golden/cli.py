@@ -183,9 +183,10 @@ def add_golden_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
     q.add_argument(
         "--precision",
         choices=("float64", "float32"),
-        default="float64",
+        default=None,
         help="compare as a port computing in this precision: float32 takes tolerances "
-        "from float32 rounding (docs/cross-check.md, section 3a)",
+        "from float32 rounding (docs/cross-check.md, section 3a); default: the adapter's "
+        "declared precision, else float64",
     )
     common(q)
     q.set_defaults(func=_cmd_check)

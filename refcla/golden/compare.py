@@ -40,6 +40,9 @@ __all__ = [
     "causal_rank",
     "stream_rank",
     "output_rank",
+    "CATEGORIES",
+    "support_problem",
+    "narrow_float",
 ]
 
 
@@ -79,13 +82,29 @@ def _show(x: Any) -> str:
 OUTPUT_STATUSES = ("pass", "fail", "n/a")
 
 
+#: What explains a difference from refcla's contract (decision PK1): ``design
+#: difference`` (a declared capability: the output is n/a with the reason),
+#: ``convention`` (it passes under another value of a named convention) or
+#: ``unexplained`` (a FAIL nothing declared explains: a bug candidate).
+CATEGORIES = ("design difference", "convention", "unexplained")
+
+
 @dataclass
 class OutputVerdict:
-    """One output of one case: ``pass``, ``fail`` (with its first difference) or ``n/a``."""
+    """One output of one case: ``pass``, ``fail`` (with its first difference) or ``n/a``.
+
+    ``category`` is one of :data:`CATEGORIES` for every verdict that is not a plain
+    pass (a pass under a declared alternative is ``n/a`` with ``design difference``).
+    """
 
     status: str
     detail: str = ""
     mismatch: Mismatch | None = None
+    category: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.category:
+            self.category = {"fail": "unexplained", "n/a": "design difference"}.get(self.status, "")
 
 
 # --------------------------------------------------------------------------- comparison
@@ -328,6 +347,8 @@ def compare_outputs(
     tolerances: Mapping[str, tuple[float, float]] | None = None,
     masks: Mapping[str, tuple[np.ndarray, str]] | None = None,
     flags: Sequence[str] = (),
+    support: Mapping[str, np.ndarray] | None = None,
+    float64_only: bool = False,
 ) -> dict[str, OutputVerdict]:
     """Compare every output on its own: ``{name: OutputVerdict}`` in causal order.
 
@@ -345,10 +366,17 @@ def compare_outputs(
     take the expected value, so paths keep their indices), the verdict's detail says how
     many were left out and why, and an output with no element left is ``n/a``. A failing
     output of a case with one of ``flags`` in :data:`FLAG_HINTS` gets that hint.
+
+    ``support`` maps an index output to the masses of the slots it may name (slot ``i``
+    has mass ``support[key][i]``): an index outside them or of a slot of zero mass fails
+    with its own detail (:func:`support_problem`), ahead of any flag hint and of the
+    element masks (decision PK4). With ``float64_only`` (the float64 profile), a float
+    output returned with a narrower dtype fails and says so (decision PK5).
     """
     absent = absent or {}
     tolerances = tolerances or {}
     masks = masks or {}
+    support = support or {}
     verdicts: dict[str, OutputVerdict] = {}
     if not isinstance(actual, dict):
         m = Mismatch("$", "an object", type(actual).__name__, atol, rtol, "not an object")
@@ -368,12 +396,30 @@ def compare_outputs(
         if key in absent:
             verdicts[key] = OutputVerdict("n/a", absent[key])
             continue
+        alias = MASS_ALIASES.get(key)
+        given = key if key in actual else (alias if alias in actual else None)
+        if key in support and key in actual:
+            problem = support_problem(actual[key], support[key])
+            if problem is not None:
+                path, text = problem
+                m = Mismatch(path, "a filled slot of positive mass", "", 0.0, 0.0, text)
+                verdicts[key] = OutputVerdict("fail", f"{path}: {text}", m)
+                continue
+        narrow = narrow_float(actual[given]) if float64_only and given is not None else None
+        if narrow is not None and _has_float(value):
+            text = (
+                f"{given}: returned as {narrow}, but the float64 profile compares float64 "
+                "outputs (a value rounded to float32 is not the float64 result; return "
+                "float64, or declare precision float32)"
+            )
+            m = Mismatch(given, "float64 values", f"{narrow} values", atol, rtol, "narrow float")
+            verdicts[key] = OutputVerdict("fail", text, m)
+            continue
         k_atol, k_rtol = tolerances.get(key, (atol, rtol))
         mask, why = masks.get(key, (None, ""))
         if mask is not None and not np.any(mask):
             verdicts[key] = OutputVerdict("n/a", why)
             continue
-        alias = MASS_ALIASES.get(key)
         if key not in actual and alias in actual and alpha is not None:
             masses = _masses(value, alpha)
             m_atol, m_rtol = tolerances.get(alias, (k_atol, k_rtol))
@@ -394,6 +440,68 @@ def compare_outputs(
         m = compare({key: value}, sub_actual, k_atol, k_rtol)
         verdicts[key] = _hinted(_verdict(m), key, flags, mask, why)
     return verdicts
+
+
+def support_problem(indices: Any, masses: np.ndarray) -> tuple[str, str] | None:
+    """``(path, text)`` for the first index that names no filled slot of positive mass.
+
+    ``masses[i]`` is the mass of slot ``i``; the filled slots are ``0..len(masses)-1``.
+    ``None`` when every index names a slot of positive mass (or the indices are not
+    integers, which the comparison itself reports).
+    """
+    try:
+        arr = np.asarray(indices)
+    except Exception:  # noqa: BLE001 - the comparison reports what the adapter sent
+        return None
+    if arr.dtype.kind not in "iu" or arr.size == 0:
+        return None
+    flat = arr.reshape(-1).astype(np.int64)
+    n = int(np.asarray(masses).size)
+    outside = (flat < 0) | (flat >= n)
+    if outside.any():
+        k = int(np.nonzero(outside)[0][0])
+        slots = f"the filled slots 0..{n - 1}" if n else "no filled slot"
+        text = f"index {int(flat[k])} is outside {slots}"
+        return _index_at(arr, k), f"{text} ({int(outside.sum())} of {flat.size} indices)"
+    mass = np.asarray(masses, dtype=np.float64)
+    zero = mass[flat] == 0
+    if zero.any() and np.any(mass > 0):  # with no positive slot, no index is right
+        k = int(np.nonzero(zero)[0][0])
+        text = f"zero-mass leaf drawn: index {int(flat[k])} has mass 0"
+        return _index_at(arr, k), f"{text} ({int(zero.sum())} of {flat.size} indices)"
+    return None
+
+
+def _index_at(arr: np.ndarray, flat: int) -> str:
+    return "indices" + _index_path(arr.shape, flat)
+
+
+def narrow_float(value: Any) -> str | None:
+    """The dtype name of the first NumPy float narrower than float64 in ``value``
+    (arrays, NumPy scalars, lists and dicts of them), or ``None``."""
+    if isinstance(value, np.ndarray | np.floating):
+        dt = value.dtype
+        return str(dt) if dt.kind == "f" and dt.itemsize < 8 else None
+    if isinstance(value, dict):
+        value = list(value.values())
+    if isinstance(value, list | tuple):
+        for v in value:
+            found = narrow_float(v)
+            if found:
+                return found
+    return None
+
+
+def _has_float(expected: Any) -> bool:
+    if isinstance(expected, float):
+        return True
+    if isinstance(expected, np.ndarray):
+        return expected.dtype.kind == "f" and expected.size > 0
+    if isinstance(expected, dict):
+        return any(_has_float(v) for v in expected.values())
+    if isinstance(expected, list):
+        return any(_has_float(v) for v in expected)
+    return False
 
 
 #: Hints for a failing output of a case with this flag, where the flag's note alone

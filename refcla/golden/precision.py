@@ -50,6 +50,7 @@ __all__ = [
     "gamma",
     "profile",
     "sampling_errors",
+    "slot_masses",
     "with_margin",
 ]
 
@@ -138,11 +139,27 @@ class Profile:
             tolerances=plan.tolerances,
             masks=plan.masks,
             flags=tuple(case.flags),
+            support=slot_masses(case),
+            float64_only=self.name == "float64",
         )
 
     def note(self) -> str:
         """One line for the report: what the profile does (empty for float64)."""
         return ""
+
+
+def slot_masses(case: _CaseLike) -> dict[str, np.ndarray]:
+    """Per index output of a case, the mass of each slot it may name (decision PK4):
+    the leaves of a ``sumtree`` case after its sets and swaps (every address of the
+    capacity), the masses p^alpha of the n filled slots of a ``stratified_sample`` case."""
+    if case.method == "sumtree" and "indices" in case.expected:
+        from refcla.golden.declared import leaves_of
+
+        return {"indices": leaves_of(case.inputs)}
+    if case.method == "stratified_sample" and "indices" in case.expected:
+        p = np.abs(_f64(case.inputs["td_errors"])) + float(case.inputs["epsilon"])
+        return {"indices": p ** float(case.inputs["alpha"])}
+    return {}
 
 
 class Float64Profile(Profile):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +64,9 @@ class Case:
     refcla_only: bool = False
     slow: bool = False
     conventions: tuple[str, ...] = ()
+    hints: tuple[str, ...] = ()
+    """The file's notes on the case's flags (``"Flag: note"``): the hint an unexplained
+    failure carries (decision PK1)."""
 
 
 @dataclass
@@ -90,6 +94,18 @@ class Result:
     seconds: float = 0.0
     """Wall time of the case: the adapter call and the comparison (0 when not run)."""
 
+    @property
+    def category(self) -> str:
+        """What explains the case's difference from refcla's contract (decision PK1):
+        ``unexplained`` (fail, error), ``convention``, ``design difference`` (n/a) or
+        ``""`` (pass, skip)."""
+        return {
+            "fail": "unexplained",
+            "error": "unexplained",
+            "convention": "convention",
+            "n/a": "design difference",
+        }.get(self.status, "")
+
 
 #: Statuses that count against a run.
 _BAD = ("fail", "error")
@@ -104,6 +120,7 @@ class Report:
     seconds: float = 0.0
     notes: list[str] = field(default_factory=list)
     conventions: dict[str, str] = field(default_factory=dict)
+    precision: str = "float64"
 
     @property
     def ok(self) -> bool:
@@ -123,6 +140,19 @@ class Report:
         for r in self.results:
             for v in r.outputs.values():
                 out[v.status] += 1
+        return out
+
+    def category_counts(self) -> dict[str, int]:
+        """(case, output) verdicts per category (:data:`~refcla.golden.compare.CATEGORIES`);
+        a case that did not run to a comparison (n/a as a whole, error) counts once."""
+        from refcla.golden.compare import CATEGORIES
+
+        out = dict.fromkeys(CATEGORIES, 0)
+        for r in self.results:
+            cats = [_output_category(r, v) for v in r.outputs.values()] or [r.category]
+            for c in cats:
+                if c:
+                    out[c] += 1
         return out
 
     def unit_seconds(self) -> dict[str, float]:
@@ -196,9 +226,7 @@ class Report:
             first = next((r for r in rs if r.status in _BAD), None)
             note = ""
             if first is not None:
-                note = _case_tag(first) + (
-                    first.mismatch.describe() if first.mismatch else first.detail
-                )
+                note = "[unexplained] " + _case_tag(first) + _detail(first)
             elif status[unit] in ("skip", "n/a", "convention"):
                 note = next((r.detail for r in rs if r.status == status[unit]), "")
                 if status[unit] == "convention":
@@ -221,9 +249,9 @@ class Report:
                     note = ""
                     if o["first"] is not None:
                         r, v = o["first"]
-                        note = _case_tag(r) + v.detail
+                        note = "[unexplained] " + _case_tag(r) + v.detail
                     elif o["status"] == "n/a":
-                        note = o["why"]
+                        note = "[design difference] " + o["why"]
                     rows.append(
                         (
                             f"  .{name}",
@@ -254,10 +282,12 @@ class Report:
         c = self.counts()
         o = self.output_counts()
         conv = f", {c['convention']} differ only by a convention" if c["convention"] else ""
+        bad = self.category_counts()["unexplained"]
+        cand = f"; {bad} unexplained (bug candidates)" if bad else ""
         return (
             f"{self.adapter}: {c['pass']} passed, {c['fail'] + c['error']} failed, "
             f"{c['n/a']} n/a, {c['skip']} skipped{conv} (outputs: {o['pass']} passed, "
-            f"{o['fail']} failed, {o['n/a']} n/a) in {self.seconds:.1f} s"
+            f"{o['fail']} failed, {o['n/a']} n/a{cand}) in {self.seconds:.1f} s"
         )
 
     def convention_summary(self) -> list[str]:
@@ -297,6 +327,8 @@ class Report:
                 }
                 for unit, outs in self.output_status().items()
             },
+            "categories": self.category_counts(),
+            "precision": self.precision,
             "notes": list(self.notes),
             "conventions": dict(self.conventions),
             "convention_summary": self.convention_summary(),
@@ -307,11 +339,26 @@ class Report:
                     "tcId": r.case.tc_id,
                     "flags": list(r.case.flags),
                     "status": r.status,
+                    "category": r.category,
                     "conventions": list(r.case.conventions),
                     "passes_under": dict(r.passes_under),
-                    "detail": r.mismatch.describe() if r.mismatch else r.detail,
+                    "detail": _detail(r),
+                    **({"hint": "; ".join(r.case.hints)} if r.category == "unexplained" else {}),
                     "outputs": {
-                        name: {"status": v.status, "detail": v.detail}
+                        name: {
+                            "status": v.status,
+                            "detail": v.detail,
+                            **(
+                                {"category": _output_category(r, v)}
+                                if _output_category(r, v)
+                                else {}
+                            ),
+                            **(
+                                {"hint": "; ".join(r.case.hints)}
+                                if _output_category(r, v) == "unexplained"
+                                else {}
+                            ),
+                        }
                         for name, v in r.outputs.items()
                     },
                 }
@@ -322,6 +369,21 @@ class Report:
 
 def _case_tag(r: Result) -> str:
     return f"tcId {r.case.tc_id} [{','.join(r.case.flags)}]: "
+
+
+def _detail(r: Result) -> str:
+    """The case's detail: its first failing output's (with hints), else the mismatch."""
+    if r.detail:
+        return r.detail
+    return r.mismatch.describe() if r.mismatch else ""
+
+
+def _output_category(r: Result, v: OutputVerdict) -> str:
+    """An output's category; every output of a ``convention`` case is ``convention``
+    except those n/a by a declaration."""
+    if r.status == "convention" and v.status != "n/a":
+        return "convention"
+    return v.category
 
 
 # --------------------------------------------------------------------------- loading
@@ -361,6 +423,11 @@ def load_cases(paths: Iterable[str | Path] | None = None) -> Iterator[Case]:
                     refcla_only=bool(doc.get("refcla_only", False)),
                     slow=bool(doc.get("slow", False)),
                     conventions=tuple(test.get("conventions", ())),
+                    hints=tuple(
+                        f"{flag}: {doc.get('notes', {})[flag]}"
+                        for flag in test["flags"]
+                        if flag in doc.get("notes", {})
+                    ),
                 )
 
 
@@ -381,7 +448,7 @@ def run_cases(
     include_slow: bool = False,
     include_refcla_only: bool = False,
     conventions: Mapping[str, str] | None = None,
-    precision: str = "float64",
+    precision: str | None = None,
 ) -> Report:
     """Run every case through ``client`` and collect a :class:`Report`.
 
@@ -401,17 +468,25 @@ def run_cases(
     ``precision`` (``float64`` or ``float32``) is the comparison profile of
     :mod:`refcla.golden.precision`: a port computing in float32 is compared with
     tolerances from float32 rounding, and cases it cannot reproduce are ``n/a`` with the
-    reason (decisions PS1–PS5). Each result records its wall time (``Result.seconds``).
+    reason (decisions PS1–PS5); ``None`` takes the adapter's declared ``precision``
+    (refcla's float64 if it declares none, decision PK3). Each result records its wall
+    time (``Result.seconds``).
+
+    A failing output whose expected value a declared design difference changes
+    (``interval``, ``min_of``: :mod:`refcla.golden.declared`) is compared again with the
+    declared answer: a match is n/a with category ``design difference`` and the reason,
+    anything else stays a FAIL (decision PK2). Index outputs are checked against the
+    filled slots and their masses first (decision PK4), and under the float64 profile a
+    float output sent as float32 fails (decision PK5).
     """
     from refcla.golden.capabilities import FULL
     from refcla.golden.conventions import check_conventions
     from refcla.golden.precision import profile
 
     target = check_conventions(conventions)
-    prof = profile(precision)
+    if precision is not None:
+        profile(precision)  # a bad name is a ValueError before anything runs
     report = Report(adapter=client.name, conventions=dict(conventions or {}))
-    if prof.note():
-        report.notes.append(prof.note())
     start = time.perf_counter()
     stopped = ""  # why the driver is gone, once it is: later cases are not run
     try:
@@ -420,6 +495,13 @@ def run_cases(
         caps = FULL
         report.notes.append(f"capabilities request: {exc}")
         stopped = f"not run: {exc.cause} at the capabilities request"
+    declared = caps.feature("precision")
+    prof = profile(precision or declared)
+    report.precision = prof.name
+    if prof.note():
+        report.notes.append(prof.note() + ("" if precision else " (declared by the adapter)"))
+    elif precision and declared != precision:
+        report.notes.append(f"precision {precision} asked for; the adapter declares {declared}")
     note = getattr(client, "capabilities_note", "")
     if note:
         report.notes.append(note)
@@ -467,9 +549,13 @@ def run_cases(
             )
 
         asked = {n: target[n] for n in case.conventions}
-        verdicts = judge(_expected_for(case, asked))
+        verdicts = _with_declared(case, caps, judge, _expected_for(case, asked))
         failed = [v for v in verdicts.values() if v.status == "fail"]
-        other = _passing_alternative(case, asked, judge) if failed else None
+        other = (
+            _passing_alternative(case, asked, partial(_with_declared, case, caps, judge))
+            if failed
+            else None
+        )
         if other is not None:
             setting, alt_verdicts = other
             report.results.append(
@@ -496,6 +582,33 @@ def run_cases(
         report.results[-1].seconds = time.perf_counter() - t_case
     report.seconds = time.perf_counter() - start
     return report
+
+
+def _with_declared(case: Case, caps: Any, judge: Any, expected: dict) -> dict:
+    """``judge(expected)``, with each failing output that a declared design difference
+    explains turned n/a (decision PK2); one it does not explain keeps its failure and
+    says that the declaration does not explain it."""
+    from refcla.golden.declared import alternatives
+
+    verdicts = judge(expected)
+    failing = {k for k, v in verdicts.items() if v.status == "fail"}
+    if not failing:
+        return verdicts
+    found = alternatives(case.method, case.inputs, expected, caps)
+    alts = {k: a for k, a in found.items() if k in failing}
+    if not alts:
+        return verdicts
+    redo = judge({**expected, **{k: a[0] for k, a in alts.items()}})
+    out = dict(verdicts)
+    for key, (_value, declaration, match) in alts.items():
+        v = redo[key]
+        if v.status == "pass":
+            why = f"design difference: {declaration}; {match}"
+            out[key] = OutputVerdict("n/a", why, category="design difference")
+        elif v.mismatch is not None and v.detail != verdicts[key].detail:
+            text = f"{v.detail} (not explained by the declaration: {declaration})"
+            out[key] = OutputVerdict("fail", text, v.mismatch)
+    return out
 
 
 def _non_default(settings: Mapping[str, str]) -> dict[str, str]:

@@ -94,6 +94,12 @@ class Scenario:
     alpha: float
     beta: float
     weight_norm: str
+    batch_size: int | None = None
+    """The mini-batch size of this scenario (``None``: the run's ``batch_size``)."""
+
+    def size(self, default: int) -> int:
+        """The mini-batch size this scenario draws: its own, else ``default``."""
+        return default if self.batch_size is None else int(self.batch_size)
 
     def probabilities(self) -> np.ndarray:
         """P(j) = p_j^α / Σ p^α of the filled slots (Eq. (7)), in float64."""
@@ -119,14 +125,16 @@ class Scenario:
             "td_errors": np.array(self.td_errors, dtype=np.float64),
             "beta": self.beta,
             "weight_norm": self.weight_norm,
-            "batch_size": batch_size,
+            "batch_size": self.size(batch_size),
             "n_batches": n_batches,
             "seed": seed,
         }
 
 
 def default_scenarios(seed: int = 0x5EED0014) -> list[Scenario]:
-    """The default family: the paper's buffer, a filling buffer, a steep one.
+    """The default family: the paper's buffer, a filling buffer, a steep one, and
+    mini-batches of one (``single``: the dtype and normalisation of a lone IS weight,
+    decision PK6).
 
     ``seed`` makes the TD errors (the kit's only random input); the default is fixed so
     that the power table of the docs describes the run.
@@ -138,6 +146,9 @@ def default_scenarios(seed: int = 0x5EED0014) -> list[Scenario]:
         Scenario("paper", 1000, rng.standard_normal(1000), 1e-6, 0.6, 0.4, "batch"),
         Scenario("filling", 100, 3 * rng.standard_normal(64), 1e-2, 0.6, 0.5, "global"),
         Scenario("steep", 16, 2.0 ** -np.arange(16.0), 1e-6, 0.8, 1.0, "batch"),
+        Scenario(
+            "single", 4, np.array([0.5, -1.0, 2.0, 0.25]), 1e-6, 0.6, 0.4, "global", batch_size=1
+        ),
     ]
 
 
@@ -319,9 +330,9 @@ def power_table(
 
     scenarios = scenarios or default_scenarios()
     level = family_alpha / len(scenarios)
-    n = n_batches * batch_size
     rows = []
     for sc in scenarios:
+        n = n_batches * sc.size(batch_size)
         p = np.abs(np.asarray(sc.td_errors, dtype=np.float64)) + sc.epsilon
         p0 = sc.probabilities()
 
@@ -336,7 +347,7 @@ def power_table(
             m[0] *= 1 + r
             return m / m.sum()
 
-        def pw(q: np.ndarray, p0: np.ndarray = p0) -> float:
+        def pw(q: np.ndarray, p0: np.ndarray = p0, n: int = n) -> float:
             return power(p0, q, n, level)
 
         rows.append(
@@ -384,6 +395,7 @@ class StatReport:
     batch_size: int
     results: list[ScenarioResult] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    precision: str = "float64"
 
     @property
     def ok(self) -> bool:
@@ -398,10 +410,16 @@ class StatReport:
             for name, (status, detail) in r.checks.items():
                 lines.append(f"  .{name:<19} {status:<7} {detail}".rstrip())
         bad = sum(s in ("fail", "error") for r in self.results for s, _ in r.checks.values())
+        sizes = [
+            f"{r.scenario.name}: {r.scenario.batch_size}"
+            for r in self.results
+            if r.scenario.batch_size is not None
+        ]
+        own = f" ({', '.join(sizes)})" if sizes else ""
         lines += [
             "",
             f"{self.adapter}: statistical mode, {len(self.results)} scenarios x "
-            f"{self.n_batches} batches of {self.batch_size}, family-wise false-alarm rate "
+            f"{self.n_batches} batches of {self.batch_size}{own}, family-wise false-alarm rate "
             f"{self.family_alpha:g} (Holm): {'pass' if self.ok else f'FAIL ({bad} checks)'}",
         ]
         lines.extend(f"note: {n}" for n in self.notes)
@@ -415,10 +433,14 @@ class StatReport:
             "family_alpha": self.family_alpha,
             "n_batches": self.n_batches,
             "batch_size": self.batch_size,
+            "precision": self.precision,
             "scenarios": [
                 {
                     "name": r.scenario.name,
-                    "checks": {k: {"status": s, "detail": d} for k, (s, d) in r.checks.items()},
+                    "checks": {
+                        k: {"status": s, "detail": d, **_category(s)}
+                        for k, (s, d) in r.checks.items()
+                    },
                     "chi2": None if r.df == 0 else r.statistic,
                     "df": r.df,
                     "p_value": None if math.isnan(r.p_value) else r.p_value,
@@ -427,6 +449,12 @@ class StatReport:
             ],
             "notes": list(self.notes),
         }
+
+
+def _category(status: str) -> dict[str, str]:
+    """The category of a check's verdict (decision PK1), as in ``golden check``."""
+    cat = {"fail": "unexplained", "error": "unexplained", "n/a": "design difference"}
+    return {"category": cat[status]} if status in cat else {}
 
 
 def _narrow(scenarios: list[Scenario], caps: Any) -> tuple[list[Scenario], list[str]]:
@@ -439,6 +467,10 @@ def _narrow(scenarios: list[Scenario], caps: Any) -> tuple[list[Scenario], list[
         if sc.weight_norm not in norms and norms:
             notes.append(f"{sc.name}: weight_norm {norms[0]!r} (the adapter declares only it)")
             sc = replace(sc, weight_norm=norms[0])
+        eps = caps.pick("stratified_sample", "epsilon", sc.epsilon)
+        if eps != sc.epsilon:
+            notes.append(f"{sc.name}: epsilon {eps!r} (the value the adapter declares)")
+            sc = replace(sc, epsilon=eps)
         if not caps.allowed("stratified_sample", "alpha", [sc.alpha]):
             notes.append(f"{sc.name}: skipped, alpha={sc.alpha} is outside the declared range")
             continue
@@ -456,6 +488,11 @@ def _check_weights(sc: Scenario, idx: np.ndarray, weights: Any, precision: str) 
         return "fail", f"weights: shape {list(w.shape)}, expected {list(idx.shape)}"
     if w.dtype.kind not in "fiu":
         return "fail", f"weights: not numbers ({w.dtype})"
+    if precision == "float64" and w.dtype.kind == "f" and w.dtype.itemsize < 8:
+        return "fail", (
+            f"weights: returned as {w.dtype}, but the float64 profile compares float64 "
+            "weights (return float64, or declare precision float32)"
+        )
     rows = np.all((idx >= 0) & (idx < len(sc.td_errors)), axis=1)
     if not rows.any():
         return "n/a", "no batch lies inside the filled slots (see support)"
@@ -489,12 +526,13 @@ def run(
     batch_size: int = DEFAULT_BATCH_SIZE,
     family_alpha: float = FAMILY_ALPHA,
     seed: int = 0,
-    precision: str = "float64",
+    precision: str | None = None,
 ) -> StatReport:
     """Run the statistical mode through ``client`` (``call("sample_indices", inputs)``).
 
     ``seed`` is passed to the port (scenario k gets ``seed + k``); a port may ignore it,
-    the verdicts never rely on it. ``precision`` (``float64`` or ``float32``) sets the
+    the verdicts never rely on it. ``precision`` (``float64``, ``float32`` or ``None``
+    for the adapter's declared one, decision PK3) sets the
     tolerance of the IS weights. Raises ValueError for bad arguments before any call.
     """
     import numpy as np
@@ -506,11 +544,14 @@ def run(
             raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
     if not 0 < family_alpha < 1:
         raise ValueError(f"family_alpha must be in (0, 1), got {family_alpha!r}")
-    if precision not in ("float64", "float32"):
+    if precision not in ("float64", "float32", None):
         raise ValueError(f"precision must be 'float64' or 'float32', got {precision!r}")
     caps = client.capabilities()
+    precision = precision or caps.feature("precision")
     chosen, notes = _narrow(list(scenarios or default_scenarios()), caps)
-    report = StatReport(client.name, family_alpha, n_batches, batch_size, notes=notes)
+    report = StatReport(
+        client.name, family_alpha, n_batches, batch_size, notes=notes, precision=precision
+    )
     weights_absent = "weights" in caps.absent_outputs("stratified_sample")
     testable: list[ScenarioResult] = []
     for k, sc in enumerate(chosen):
@@ -526,11 +567,12 @@ def run(
             continue
         idx = np.asarray(out.get("indices")) if isinstance(out, dict) else np.asarray(None)
         n = len(sc.td_errors)
+        k_size = sc.size(batch_size)
         if idx.dtype.kind not in "iu":
             res.checks["support"] = ("fail", f"indices must be integers, got {idx.dtype}")
             continue
-        if idx.shape != (n_batches, batch_size):
-            shape = f"shape {list(idx.shape)}, expected {[n_batches, batch_size]}"
+        if idx.shape != (n_batches, k_size):
+            shape = f"shape {list(idx.shape)}, expected {[n_batches, k_size]}"
             res.checks["support"] = ("fail", f"indices: {shape}")
             continue
         outside = (idx < 0) | (idx >= n)
@@ -655,8 +697,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--precision",
         choices=("float64", "float32"),
-        default="float64",
-        help="tolerance of the IS weights",
+        default=None,
+        help="tolerance of the IS weights (default: the adapter's declared precision, "
+        "else float64)",
     )
     parser.add_argument(
         "--power", action="store_true", help="print the smallest detectable deviations and exit"

@@ -162,7 +162,7 @@ def check_adapter(
     include_slow: bool = False,
     timeout: float | None = None,
     conventions: dict[str, str] | None = None,
-    precision: str = "float64",
+    precision: str | None = None,
 ) -> Report:
     """Run every case through a foreign adapter (``MODULE:OBJECT``) or command (``--exec``).
 
@@ -172,7 +172,7 @@ def check_adapter(
     ``conventions`` (``{name: value}``) checks the port under those alternative readings
     (``refcla.golden.conventions``; an unknown name or value is a ``ValueError`` before
     anything runs). ``precision`` is the comparison profile (``float64`` or ``float32``,
-    :mod:`refcla.golden.precision`).
+    :mod:`refcla.golden.precision`); ``None`` takes the one the adapter declares.
     """
     from refcla.golden.adapter import open_client
     from refcla.golden.conventions import check_conventions
