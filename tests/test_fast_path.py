@@ -145,6 +145,17 @@ def test_sample_buffer_arrays_are_contiguous_views_of_the_right_shapes():
     assert repr(out) == "SampleBuffer(batch_size=5, obs_dim=4, act_dim=2, dtype=float32)"
 
 
+def test_sample_buffer_arrays_cannot_be_replaced():
+    """The kernel writes K entries into them: a replaced array of another length would
+    be written out of bounds, so the attributes are read-only."""
+    out = SampleBuffer(4, 3, 2)
+    for name in ("uniforms", "arrays", "batch", "spec", "batch_size"):
+        with pytest.raises(AttributeError):
+            setattr(out, name, np.zeros(100))
+    with pytest.raises(AttributeError):
+        out.extra = 1  # __slots__
+
+
 def test_sample_into_rejects_bad_calls_and_changes_nothing():
     r = _filled("per", np.float64)
     g = np.random.default_rng(1)

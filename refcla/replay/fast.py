@@ -26,9 +26,14 @@ return) is valid until the next call with ``out``. Copy what must outlive it.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from refcla.checks import check_dtype, check_int
+
+if TYPE_CHECKING:
+    from refcla.replay.per import Batch
 
 __all__ = ["SampleBuffer"]
 
@@ -41,7 +46,7 @@ class SampleBuffer:
     caller-owned draw buffer; ``batch`` the reused ``Batch`` its arrays back.
     """
 
-    __slots__ = ("batch_size", "spec", "uniforms", "batch", "arrays")
+    __slots__ = ("_batch_size", "_spec", "_uniforms", "_batch", "_arrays")
 
     def __init__(
         self, batch_size: int, obs_dim: int, act_dim: int, dtype: type | np.dtype = np.float64
@@ -52,13 +57,11 @@ class SampleBuffer:
         o = check_int(obs_dim, "obs_dim", 1)
         a = check_int(act_dim, "act_dim", 1)
         dt = np.dtype(check_dtype(dtype))
-        self.batch_size = K
-        #: (obs_dim, act_dim, dtype character): what ``sample_into`` compares.
-        self.spec = (o, a, dt.char)
-        self.uniforms = np.zeros(K, dtype=np.float64)
+        self._batch_size = K
+        self._spec = (o, a, dt.char)
+        self._uniforms = np.zeros(K, dtype=np.float64)
         z = np.zeros
-        #: The kernel's outputs, in ``replay_sample``'s order.
-        self.arrays = (
+        self._arrays = (
             z(K, np.int64),  # indices
             z(K, dt),  # weights
             z(K, np.float64),  # probabilities
@@ -68,8 +71,36 @@ class SampleBuffer:
             z((K, o), dt),  # next_obs
             z(K, np.bool_),  # done
         )
-        idx, w, prob, obs, act, rew, nxt, done = self.arrays
-        self.batch = Batch(idx, w, obs, act, rew, nxt, done, prob)
+        idx, w, prob, obs, act, rew, nxt, done = self._arrays
+        self._batch = Batch(idx, w, obs, act, rew, nxt, done, prob)
+
+    # Read-only: the kernel writes K entries into these very arrays, so none of them
+    # may be replaced by one of another length.
+    @property
+    def batch_size(self) -> int:
+        """K, the number of samples per call."""
+        return self._batch_size
+
+    @property
+    def spec(self) -> tuple[int, int, str]:
+        """(obs_dim, act_dim, dtype character): what ``sample_into`` compares."""
+        return self._spec
+
+    @property
+    def uniforms(self) -> np.ndarray:
+        """The (K,) float64 draw buffer (write into it, do not replace it)."""
+        return self._uniforms
+
+    @property
+    def batch(self) -> Batch:
+        """The reused ``Batch`` over the arrays, which every call overwrites."""
+        return self._batch
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The kernel's outputs in ``replay_sample``'s order: indices, weights,
+        probabilities, obs, act, rew, next_obs, done."""
+        return self._arrays
 
     def __repr__(self) -> str:
         o, a, char = self.spec

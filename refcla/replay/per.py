@@ -487,7 +487,7 @@ class PrioritizedReplay(PerCheckpoint):
     def sample_buffer(self, batch_size: int) -> SampleBuffer:
         """A preallocated, reusable output for ``sample_into`` (``refcla.replay.fast``)."""
         out = SampleBuffer(batch_size, self.obs_dim, self.act_dim, self.dtype)
-        out.spec = self._spec  # equal; the same object makes sample_into's check cheaper
+        out._spec = self._spec  # equal; the same object makes sample_into's check cheaper
         return out
 
     def _check_sample_into(self, out: object, beta: object) -> float:
@@ -524,11 +524,11 @@ class PrioritizedReplay(PerCheckpoint):
             beta = self._check_sample_into(out, beta)
         if type(rng) is not _GENERATOR:
             check_rng(rng)
-        u = out.uniforms
+        u = out._uniforms
         rng.random(out=u)
         # Uniforms from Generator.random lie in [0, 1): the status is always OK.
-        replay_sample(*self._sample_args, u, beta, self._global, *self._store, *out.arrays)
-        return out.batch
+        replay_sample(*self._sample_args, u, beta, self._global, *self._store, *out._arrays)
+        return out._batch
 
     def sample_into_from_uniforms(self, out: SampleBuffer, beta: float) -> Batch:
         """``sample_from_uniforms(out.uniforms, beta)`` written into ``out``.
@@ -537,11 +537,11 @@ class PrioritizedReplay(PerCheckpoint):
         is ``sample_into``. Uniforms outside [0, 1) raise and leave ``out`` unchanged.
         """
         beta = self._check_sample_into(out, beta)
-        u = out.uniforms
-        code = replay_sample(*self._sample_args, u, beta, self._global, *self._store, *out.arrays)
+        u = out._uniforms
+        code = replay_sample(*self._sample_args, u, beta, self._global, *self._store, *out._arrays)
         if code != OK:  # BAD_UNIFORM
             raise ValueError("uniforms must lie in [0, 1)")
-        return out.batch
+        return out._batch
 
     # ------------------------------------------------------------------ priorities
     def _coerce_update(self, indices: object, td_errors: object) -> tuple[np.ndarray, np.ndarray]:
