@@ -53,7 +53,7 @@ def test_a_missing_output_fails_only_that_output_and_the_others_are_still_compar
         "min": "FAIL",
         "argmin": "FAIL",
     }
-    assert outs["indices"]["pass"] == 19
+    assert outs["indices"]["pass"] == 20
     _r, verdict = outs["argmin"]["first"]
     assert "missing output" in verdict.detail
 

@@ -5,4 +5,4 @@ verify`` checks the shipped manifest against it, so that editing the case files
 together with their manifest is caught (docs/decisions.md#GK4).
 """
 
-SHIPPED_MANIFEST_SHA256 = "49aecca6a05bd348109a04d350d134cec60ef835d42b555c531ec9f74799336b"
+SHIPPED_MANIFEST_SHA256 = "5bab2be3f9485f803dba07402045f16ec73a159d63a9afb67f6b02b1f8a48fcc"

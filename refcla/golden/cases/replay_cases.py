@@ -68,6 +68,10 @@ def build_sumtree() -> CaseFile:
             "MinTreeAfterSwap": "The min tree follows the swaps too: min and argmin name where "
             "the smallest priority is now (global IS normalisation and per+smallest read it).",
             "IdentitySwap": "A pair (a, a) changes nothing.",
+            "DeltaUpdate": "Leaves lowered from 1 to a tiny value: a tree that adds the "
+            "difference (new - old) to the stored leaf and its ancestors instead of "
+            "storing the new value keeps rounding residue of the old one, in float32 far "
+            "beyond its rounding of the new value; leaves and total must be the new values.",
         },
     )
     d = Draws(0x5EED0001)
@@ -220,6 +224,19 @@ def build_sumtree() -> CaseFile:
             rtol=1e-12,
             only=("total", "indices"),
         )
+    g4 = f.group("sumtree", comment="updates that lower leaves (delta updates)")
+    tiny = float(np.float32(1e-6))  # a float32, so a float32 port stores it exactly
+    g4.add(
+        "capacity 2: both leaves set to 1, then to float32(1e-6): leaves and total are the "
+        "new values, not 1 + (v - 1)",
+        ["DeltaUpdate", "RepeatedSetIndex"],
+        {
+            "capacity": 2,
+            "set_indices": np.array([0, 1, 0, 1]),
+            "set_values": np.array([1.0, 1.0, tiny, tiny]),
+            "queries": np.array([0.0]),
+        },
+    )
     return f
 
 
@@ -261,6 +278,8 @@ def build_sampling() -> CaseFile:
             "DominantPriority": "One priority dwarfs the rest: most strata land on it.",
             "ZeroTdError": "All TD errors 0: every priority is eps; sampling is uniform.",
             "PaperParameters": "The paper's alpha = 0.6, beta0 = 0.4 and K = 64.",
+            "BatchSizeOne": "K = 1: one stratum over the whole buffer; the batch's only IS "
+            "weight is still a float64 array of one element (batch normalisation makes it 1).",
         },
     )
     d = Draws(0x5EED0002)
@@ -407,6 +426,20 @@ def build_sampling() -> CaseFile:
         },
         rtol=1e-12,
     )
+    for norm, flag in (("global", "GlobalNorm"), ("batch", "BatchNorm")):
+        g.add(
+            f"batch size 1 from 4 slots, {norm} normalisation",
+            ["BatchSizeOne", flag, "ISWeightMass", "SignedTdError"],
+            {
+                "capacity": 4,
+                "alpha": 0.6,
+                "td_errors": np.array([0.5, -1.0, 2.0, 0.25]),
+                "uniforms": np.array([0.3]),
+                "beta": 0.4,
+                "weight_norm": norm,
+            },
+            rtol=1e-12,
+        )
     return f
 
 
