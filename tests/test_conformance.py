@@ -178,3 +178,44 @@ def test_conformance_draws_only_states_alg2_can_produce(inp):
         if lengths[s] == 0:
             assert lb[s] == lb[s + 1]
     assert lengths[-1] > 0 or lb[-1] == math.inf
+
+
+_CONVENTION_PEER = '''
+import numpy as np
+
+from refcla.golden.adapters.refcla_adapter import RefclaAdapter
+
+
+class OnePlusEps(RefclaAdapter):
+    """p1 = 1 + eps (cpprb, TorchRL), FIFO, and no priorities: only the masses."""
+
+    capabilities = {
+        "methods": {
+            "replay_writes": {"inputs": {"replacement": ["fifo"]}},
+            "stratified_sample": {"absent": ["priorities"]},
+        }
+    }
+
+    def __init__(self):
+        super().__init__(conventions={"p1": "1+eps"})
+
+    def stratified_sample(self, **kw):
+        out = super().stratified_sample(**kw)
+        del out["priorities"]
+        return out
+'''
+
+
+def test_a_convention_difference_is_an_xfail_naming_it(tmp_path):
+    """PK8: a port with p1 = 1 + eps is a convention in conformance too, and a declared
+    absent ``priorities`` does not fail the sampling property."""
+    (tmp_path / "peer.py").write_text(_CONVENTION_PEER)
+    out = _cli(
+        ["--adapter", "peer:OnePlusEps", "-q", "--", "-k", "new_items or stratified"], tmp_path
+    )
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-2000:]
+    assert "1 passed, 0 failed, 0 skipped, 1 differ only by a convention" in out.stdout
+    assert (
+        "test_new_items_get_the_historical_max_priority: convention: differs from refcla's "
+        "convention p1 (R4); passes under p1=1+eps"
+    ) in out.stdout

@@ -398,3 +398,167 @@ def test_the_count_line_is_always_printed_and_quiet_prints_only_it(capsys):
     assert len(out) == 1 and out[0].startswith("refcla: 3 passed, 0 failed, 0 n/a")
     assert _main(["golden", "verify", "--units", "beta", "-v"]) == 0
     assert "  .beta" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------- classification (PK1-PK7)
+
+
+def _lo_hi_find(leaves: np.ndarray, q: float) -> int:
+    """A (lo, hi] search: the smallest positive leaf whose prefix sum is >= q."""
+    cum = np.cumsum(leaves)
+    pos = np.nonzero(leaves > 0)[0]
+    for j in pos:
+        if cum[j] >= q:
+            return int(j)
+    return int(pos[-1])
+
+
+class _LoHi(RefclaAdapter):
+    """A sum tree with (lo, hi] intervals and a min over positive leaves (Tianshou's)."""
+
+    def sumtree(self, **kw):
+        out = super().sumtree(**kw)
+        leaves = out["leaves"]
+        out["indices"] = np.array(
+            [_lo_hi_find(leaves, q) for q in np.asarray(kw["queries"]).tolist()], dtype=np.int64
+        )
+        pos = leaves[leaves > 0]
+        out["min"] = float(pos.min()) if pos.size else float("inf")
+        out["argmin"] = int(np.nonzero(leaves == out["min"])[0][0]) if pos.size else -1
+        return out
+
+
+class _LoHiDeclared(_LoHi):
+    capabilities = {"interval": "(lo, hi]", "min_of": "positive leaves"}
+
+
+class _LoHiDeclaredLastLeafBug(_LoHiDeclared):
+    """Declared (lo, hi], but the last leaf is never returned (a real bug)."""
+
+    def sumtree(self, **kw):
+        out = super().sumtree(**kw)
+        last = int(kw["capacity"]) - 1
+        out["indices"] = np.where(out["indices"] == last, max(last - 1, 0), out["indices"])
+        return out
+
+
+def test_a_declared_lo_hi_port_is_a_design_difference_but_a_real_bug_stays_a_failure():
+    undeclared = _run(_LoHi(), "sumtree")
+    assert undeclared.results[0].outputs["indices"].category == "unexplained"
+    report = _run(_LoHiDeclared(), "sumtree")
+    assert report.ok, report.format_table()
+    v = next(r for r in report.results if r.case.tc_id == 1).outputs["indices"]
+    assert v.status == "n/a" and v.category == "design difference"
+    assert "declares (lo, hi] intervals; 3 of 8 queries sit on a prefix sum" in v.detail
+    # cases without a boundary query still pass outright
+    assert next(r for r in report.results if r.case.tc_id == 18).status == "pass"
+    buggy = _run(_LoHiDeclaredLastLeafBug(), "sumtree")
+    first = next(r for r in buggy.results if r.case.tc_id == 1).outputs["indices"]
+    assert first.status == "fail" and first.category == "unexplained"
+    assert "not explained by the declaration: the adapter declares (lo, hi]" in first.detail
+
+
+def test_min_over_positive_leaves():
+    report = _run(_LoHiDeclared(), "sumtree")
+    v = next(r for r in report.results if r.case.tc_id == 10).outputs["min"]
+    assert v.status == "n/a" and "min over positive leaves" in v.detail
+    assert "smallest positive leaf 2.0" in v.detail
+
+
+class _Padding(RefclaAdapter):
+    """Returns the padding slot (= capacity) for a query at or just below the total."""
+
+    def sumtree(self, **kw):
+        out = super().sumtree(**kw)
+        q = np.asarray(kw["queries"], dtype=np.float64)
+        total = float(np.sum(out["leaves"]))
+        out["indices"] = np.where(
+            q >= np.nextafter(total, 0.0), int(kw["capacity"]), out["indices"]
+        )
+        return out
+
+
+class _ZeroMass(RefclaAdapter):
+    """Returns leaf 0 for the query 0 even when leaf 0 has zero mass."""
+
+    def sumtree(self, **kw):
+        out = super().sumtree(**kw)
+        if out["leaves"][0] == 0:
+            q = np.asarray(kw["queries"], dtype=np.float64)
+            out["indices"] = np.where(q == 0.0, 0, out["indices"])
+        return out
+
+
+def test_a_padding_or_zero_mass_index_gets_its_own_detail():
+    report = _run(_Padding(), "sumtree")
+    by_id = {r.case.tc_id: r for r in report.results}
+    v = by_id[3].outputs["indices"]
+    assert v.status == "fail" and v.category == "unexplained"
+    assert v.detail.startswith("indices[9]: index 3 is outside the filled slots 0..2")
+    assert "Boundary:" not in v.detail  # ahead of (and instead of) the Boundary hint
+    zero = {r.case.tc_id: r for r in _run(_ZeroMass(), "sumtree").results}
+    assert "zero-mass leaf drawn: index 0 has mass 0" in zero[10].outputs["indices"].detail
+    doc = report.to_json()
+    case = next(c for c in doc["cases"] if c["unit"] == "sumtree" and c["tcId"] == 3)
+    assert case["category"] == "unexplained"
+    assert "QueryAtTotalMinusUlp:" in case["outputs"]["indices"]["hint"]
+
+
+def test_every_difference_has_the_kit_s_category():
+    class Mixed(_NoMinTree):
+        capabilities = {"min_tree": False, "injectable_randomness": False}
+
+        def replay_writes(self, **kw):
+            out = super().replay_writes(**kw)
+            out["write_pointer"] = int(out["write_pointer"]) + 1  # a real bug
+            return out
+
+    report = _run(Mixed(), "sumtree", "sampling", "replacement")
+    doc = report.to_json()
+    cats = {
+        v.get("category")
+        for c in doc["cases"]
+        for v in c["outputs"].values()
+        if v["status"] != "pass"
+    }
+    assert cats == {"design difference", "unexplained"}
+    assert doc["categories"]["unexplained"] >= 1 and doc["categories"]["design difference"] >= 1
+    for c in doc["cases"]:
+        for v in c["outputs"].values():
+            if v["status"] == "fail":
+                assert v["category"] == "unexplained" and "hint" in v
+            if v["status"] == "n/a":
+                assert v["category"] == "design difference"
+    assert "unexplained (bug candidates)" in report.summary_line()
+    table = report.format_table()
+    assert "[unexplained] tcId" in table and "[design difference] no min tree" in table
+
+
+def test_cases_run_at_the_declared_epsilon():
+    eps32 = float(np.finfo(np.float32).eps)
+
+    class FixedEps(RefclaAdapter):
+        capabilities = {
+            "methods": {
+                "stratified_sample": {"inputs": {"epsilon": [eps32]}},
+                "replay_writes": {"inputs": {"epsilon": [eps32]}},
+            }
+        }
+
+        def stratified_sample(self, **kw):
+            assert kw["epsilon"] == eps32
+            return super().stratified_sample(**kw)
+
+        def replay_writes(self, **kw):
+            assert kw["epsilon"] == eps32
+            return super().replay_writes(**kw)
+
+    report = _run(FixedEps(), "sampling", "replacement")
+    assert report.ok and report.counts()["pass"] >= 15, report.format_table()
+    assert any("run at the adapter's declared epsilon" in n for n in report.notes)
+
+    class WrongEps(FixedEps):  # uses 1e-6 whatever it is given: a real difference
+        def stratified_sample(self, **kw):
+            return RefclaAdapter.stratified_sample(self, **{**kw, "epsilon": 1e-6})
+
+    assert not _run(WrongEps(), "sampling").ok

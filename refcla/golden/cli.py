@@ -213,10 +213,17 @@ class _Tally:
     def __init__(self) -> None:
         self.counts = {"passed": 0, "failed": 0, "skipped": 0}
         self.failures: list[tuple[str, str]] = []  # (test name, @reproduce_failure line)
+        self.conventions: list[tuple[str, str]] = []  # (test name, "convention: ...")
 
     def pytest_runtest_logreport(self, report: object) -> None:
         """Count the call phase, and failures or skips of setup too."""
         when, outcome = report.when, report.outcome  # type: ignore[attr-defined]
+        if when == "call" and getattr(report, "wasxfail", "").startswith("convention:"):
+            self.counts["convention"] = self.counts.get("convention", 0) + 1  # PK8
+            self.conventions.append(
+                (report.nodeid.split("::")[-1], report.wasxfail)  # type: ignore[attr-defined]
+            )
+            return
         if when == "call" or (when == "setup" and outcome != "passed"):
             self.counts[outcome] = self.counts.get(outcome, 0) + 1
             if outcome == "failed":
@@ -298,11 +305,14 @@ def _cmd_conformance(args: argparse.Namespace) -> int:
     c = tally.counts
     who = args.adapter or args.exec_cmd or "refcla"
     mode = "derandomized" if seed is None else f"seed {seed}"
+    conv = f", {c['convention']} differ only by a convention" if c.get("convention") else ""
     print(
         f"refcla conformance {who}: {c['passed']} passed, {c['failed']} failed, "
-        f"{c['skipped']} skipped (profile {profile}, {mode}) in "
+        f"{c['skipped']} skipped{conv} (profile {profile}, {mode}) in "
         f"{time.perf_counter() - start:.1f} s"
     )
+    for name, why in tally.conventions:
+        print(f"{name}: {why}")
     for name, blob in tally.failures:
         print(f"reproduce {name}: {_rerun_command(args, profile, seed, name)}")
         if blob:

@@ -505,6 +505,7 @@ def run_cases(
     note = getattr(client, "capabilities_note", "")
     if note:
         report.notes.append(note)
+    recomputed: dict[tuple[float, float], int] = {}
     for case in cases:
         if case.refcla_only and not include_refcla_only:
             report.results.append(Result(case, "skip", "refcla's own regression case"))
@@ -512,6 +513,7 @@ def run_cases(
         if case.slow and not include_slow:
             report.results.append(Result(case, "skip", "slow case: run with --slow"))
             continue
+        case = _at_declared_epsilon(case, caps, recomputed)
         why = caps.case_reason(case.method, case.inputs) or prof.case_reason(case)
         if why:
             report.results.append(Result(case, "n/a", why))
@@ -580,8 +582,37 @@ def run_cases(
         else:
             report.results.append(Result(case, "n/a", "no output applies", outputs=verdicts))
         report.results[-1].seconds = time.perf_counter() - t_case
+    for (was, now), count in sorted(recomputed.items()):
+        report.notes.append(
+            f"{count} case(s) at epsilon={was!r} run at the adapter's declared epsilon={now!r}, "
+            "their expected outputs computed by refcla on the fly (decision PK7)"
+        )
     report.seconds = time.perf_counter() - start
     return report
+
+
+#: Methods whose ``epsilon`` is a free parameter of the contract (p = |δ| + ε).
+_EPS_METHODS = ("stratified_sample", "replay_writes")
+
+
+def _at_declared_epsilon(case: Case, caps: Any, tally: dict) -> Case:
+    """The case at the ε the adapter declares, when it refuses the case's own ε: the
+    inputs with that ε and the expected outputs recomputed by refcla (decision PK7).
+    ε is a parameter of p = |δ| + ε, not a convention; refcla computes any value."""
+    if case.method not in _EPS_METHODS or "epsilon" not in case.inputs:
+        return case
+    was = float(case.inputs["epsilon"])
+    now = caps.pick(case.method, "epsilon", was)
+    if now == was:
+        return case
+    from dataclasses import replace
+
+    from refcla.golden.conventions import expected_under
+
+    inputs = {**case.inputs, "epsilon": now}
+    expected = expected_under(case.method, inputs, {}, case.expected)
+    tally[was, now] = tally.get((was, now), 0) + 1
+    return replace(case, inputs=inputs, expected=expected)
 
 
 def _with_declared(case: Case, caps: Any, judge: Any, expected: dict) -> dict:

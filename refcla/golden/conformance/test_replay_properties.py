@@ -6,8 +6,15 @@ Masses in the sum-tree properties are multiples of 1/8, so every prefix sum is e
 
 Inputs are drawn inside each property (``st.data()``) from what the adapter's declared
 capabilities allow: a FIFO-only port runs the replacement property on FIFO scripts, a
-batch-only port the sampling property with ``weight_norm="batch"``. An output the port
-declares absent is not checked; ``leaf_masses`` (p^α) stand in for ``priorities``.
+batch-only port the sampling property with ``weight_norm="batch"``, and ε is the one the
+port declares (decision PK7). An output the port declares absent is not checked;
+``leaf_masses`` (p^α) stand in for ``priorities``. A port that declares precision float32
+is held to the float32 bounds of :func:`refcla.golden.precision.sampling_errors`.
+
+A property whose oracle depends on a named convention (the new-item priority: R4's
+``max_priority`` and ``p1``) is tried under the other values when it fails; a port that
+passes under one is reported *xfail* with ``convention: ... passes under NAME=VALUE``,
+as ``refcla golden check`` reports it (decision PK8).
 """
 
 from __future__ import annotations
@@ -22,6 +29,22 @@ from hypothesis import strategies as st
 from refcla.golden.conformance._support import absent, allowed, call, capabilities, floats, ints
 
 EPS = 1e-6
+
+
+def _eps(adapter: object, method: str) -> float:
+    """ε for ``method``: refcla's 1e-6 unless the adapter declares another (PK7)."""
+    return capabilities(adapter).pick(method, "epsilon", EPS)
+
+
+def _rtol(adapter: object, exact: float, p: np.ndarray, alpha: float, beta: float = 0.0) -> dict:
+    """Relative tolerances of the masses and weights: ``exact`` for a float64 port, the
+    float32 bounds for a port that declares precision float32."""
+    if capabilities(adapter).feature("precision") != "float32":
+        return {"m": exact, "w": exact, "p": exact}
+    from refcla.golden.precision import sampling_errors, with_margin
+
+    e = sampling_errors(np.asarray(p, dtype=np.float64), alpha, beta, max(2, p.size))
+    return {k: max(exact, with_margin(e[k])) for k in ("m", "w", "p")}
 
 
 @st.composite
@@ -90,7 +113,9 @@ ALPHAS = [0.0, 0.3, 0.6, 1.0]
 
 
 @st.composite
-def sampling_inputs(draw: st.DrawFn, norms: list[str], alphas: list[float]) -> dict:
+def sampling_inputs(
+    draw: st.DrawFn, norms: list[str], alphas: list[float], eps: float = EPS
+) -> dict:
     n = draw(st.integers(1, 40))
     td = draw(st.lists(st.floats(-5.0, 5.0, allow_nan=False), min_size=n, max_size=n))
     K = draw(st.integers(1, 16))  # noqa: N806
@@ -98,7 +123,7 @@ def sampling_inputs(draw: st.DrawFn, norms: list[str], alphas: list[float]) -> d
     return {
         "capacity": n + draw(st.integers(0, 9)),
         "alpha": draw(st.sampled_from(alphas)),
-        "epsilon": EPS,
+        "epsilon": eps,
         "td_errors": floats(td),
         "uniforms": floats(u),
         "beta": draw(st.floats(0.0, 1.0)),
@@ -106,10 +131,13 @@ def sampling_inputs(draw: st.DrawFn, norms: list[str], alphas: list[float]) -> d
     }
 
 
-def _leaf_masses(out: dict, alpha: float) -> np.ndarray:
-    """m = p^α from ``priorities``, or the port's own ``leaf_masses``."""
+def _leaf_masses(out: dict, alpha: float, gone: dict | None = None) -> np.ndarray | None:
+    """m = p^α from ``priorities``, or the port's own ``leaf_masses``; ``None`` when the
+    port declares ``priorities`` absent and sends no masses (nothing to check)."""
     if "priorities" in out:
         return floats(out["priorities"]) ** alpha
+    if "leaf_masses" not in out and "priorities" in (gone or {}):
+        return None
     assert "leaf_masses" in out, "neither priorities nor leaf_masses returned"
     return floats(out["leaf_masses"])
 
@@ -128,13 +156,19 @@ def test_stratified_sampling_draws_one_leaf_per_stratum_with_eq8_weights(adapter
     method = "stratified_sample"
     norms = allowed(adapter, method, "weight_norm", ["batch", "global"])
     alphas = allowed(adapter, method, "alpha", ALPHAS)
-    inp = data.draw(sampling_inputs(norms, alphas))
+    eps = _eps(adapter, method)
+    inp = data.draw(sampling_inputs(norms, alphas, eps))
     out = call(adapter, method, **inp)
     gone = absent(adapter, method)
     td = inp["td_errors"]
     n = td.size
-    m = _leaf_masses(out, inp["alpha"])
-    np.testing.assert_allclose(m, (np.abs(td) + EPS) ** inp["alpha"], rtol=1e-12)
+    p = np.abs(td) + eps
+    tol = _rtol(adapter, 1e-12, p, inp["alpha"], inp["beta"])
+    exact = p ** inp["alpha"]
+    m = _leaf_masses(out, inp["alpha"], gone)
+    if m is None:  # priorities declared absent: the oracle's masses
+        m = exact
+    np.testing.assert_allclose(m, exact, rtol=tol["m"])
     total = float(m.sum())
     cum = np.concatenate([[0.0], np.cumsum(m)])
     if "indices" in gone:
@@ -153,12 +187,18 @@ def test_stratified_sampling_draws_one_leaf_per_stratum_with_eq8_weights(adapter
     if "probabilities" not in gone:
         np.testing.assert_allclose(floats(out["probabilities"]), m[idx] / total, rtol=1e-9)
     if "weights" not in gone:
-        m_min = m[idx].min() if inp["weight_norm"] == "batch" else m.min()
-        w = floats(out["weights"])
-        np.testing.assert_allclose(w, (m[idx] / m_min) ** (-inp["beta"]), rtol=1e-9)
-        assert np.all(w <= 1.0 + 1e-12)
+        m_min = exact[idx].min() if inp["weight_norm"] == "batch" else exact.min()
+        w = np.asarray(out["weights"])
+        if capabilities(adapter).feature("precision") == "float64" and w.dtype.kind == "f":
+            assert w.dtype.itemsize >= 8, (
+                f"weights returned as {w.dtype}: the port declares float64 (PK5)"
+            )
+        w = floats(w)
+        wtol = max(1e-9, tol["w"])
+        np.testing.assert_allclose(w, (exact[idx] / m_min) ** (-inp["beta"]), rtol=wtol)
+        assert np.all(w <= 1.0 + max(1e-12, wtol))
         if inp["weight_norm"] == "batch":
-            assert abs(w.max() - 1.0) <= 1e-12
+            assert abs(w.max() - 1.0) <= max(1e-12, wtol)
 
 
 @given(st.lists(st.floats(0.0, 4.0), min_size=1, max_size=24), st.data())
@@ -221,54 +261,92 @@ def scripts(draw: st.DrawFn) -> tuple[int, list]:
     return cap, ops
 
 
+def _writes_oracle(cap: int, ops: list, replacement: str, eps: float, setting: dict) -> tuple:
+    """Addresses, priorities and the running maximum of a script under a setting of the
+    conventions ``max_priority`` and ``p1`` (docs/cross-check.md, Conventions)."""
+    p: list[float] = []
+    p1 = 1.0 + eps if setting["p1"] == "1+eps" else 1.0
+    top = p1
+    written = []
+    for op in ops:
+        if op["op"] == "update":
+            for i, d in zip(op["indices"], op["td_errors"], strict=True):
+                p[i] = abs(d) + eps
+                top = max(top, p[i])
+            continue
+        new = top if setting["max_priority"] == "historical" else (max(p) if p else p1)
+        if len(p) < cap:
+            addr = len(p)
+            p.append(new)
+        elif replacement == "fifo":
+            addr = len(written) % cap
+        else:
+            addr = int(np.argmin(p))  # first minimum: lowest address on ties
+        p[addr] = new
+        written.append(addr)
+    return written, p, top
+
+
+def _check_writes(out: dict, oracle: tuple, gone: dict, alpha: float, rtol: dict) -> None:
+    written, p, top = oracle
+    if "addresses" not in gone:
+        np.testing.assert_array_equal(ints(out["addresses"]), written)
+    if "priorities" not in gone:
+        if "priorities" in out:
+            np.testing.assert_allclose(floats(out["priorities"]), p, rtol=rtol["p"], atol=0)
+        else:
+            np.testing.assert_allclose(
+                _leaf_masses(out, alpha), floats(p) ** alpha, rtol=max(1e-15, rtol["m"])
+            )
+    if "max_priority" not in gone:
+        if "max_priority" in out or "max_leaf_mass" not in out:
+            assert math.isclose(float(out["max_priority"]), top, rel_tol=rtol["p"], abs_tol=0)
+        else:
+            assert math.isclose(
+                float(out["max_leaf_mass"]), top**alpha, rel_tol=max(1e-15, rtol["m"])
+            )
+
+
 @given(scripts(), st.data())
 def test_new_items_get_the_historical_max_priority(adapter, script, data):
     """A new item gets max of 1 and every priority ever assigned; fifo writes circularly,
     smallest overwrites the smallest priority (lowest address on ties) once full. Only
-    the replacement modes the adapter declares are drawn."""
+    the replacement modes the adapter declares are drawn. A port that passes under
+    another value of ``max_priority`` or ``p1`` is an xfail naming it (PK8)."""
+    from refcla.golden.conventions import CONVENTIONS, alternative_settings, describe
+
     cap, ops = script
     method = "replay_writes"
     replacement = data.draw(
         st.sampled_from(allowed(adapter, method, "replacement", ["fifo", "smallest"]))
     )
     alpha = allowed(adapter, method, "alpha", [0.6, 0.5, 1.0])[0]
+    eps = _eps(adapter, method)
     out = call(
         adapter,
         method,
         capacity=cap,
         alpha=alpha,
-        epsilon=EPS,
+        epsilon=eps,
         replacement=replacement,
         ops=ops,
     )
     gone = absent(adapter, method)
-    p: list[float] = []
-    top = 1.0
-    written = []
-    for op in ops:
-        if op["op"] == "update":
-            for i, d in zip(op["indices"], op["td_errors"], strict=True):
-                p[i] = abs(d) + EPS
-                top = max(top, p[i])
-            continue
-        if len(p) < cap:
-            addr = len(p)
-            p.append(top)
-        elif replacement == "fifo":
-            addr = len(written) % cap
-        else:
-            addr = int(np.argmin(p))  # first minimum: lowest address on ties
-        p[addr] = top
-        written.append(addr)
-    if "addresses" not in gone:
-        np.testing.assert_array_equal(ints(out["addresses"]), written)
-    if "priorities" not in gone:
-        if "priorities" in out:
-            np.testing.assert_array_equal(floats(out["priorities"]), p)
-        else:
-            np.testing.assert_allclose(_leaf_masses(out, alpha), floats(p) ** alpha, rtol=1e-15)
-    if "max_priority" not in gone:
-        if "max_priority" in out or "max_leaf_mass" not in out:
-            assert float(out["max_priority"]) == top
-        else:
-            assert math.isclose(float(out["max_leaf_mass"]), top**alpha, rel_tol=1e-15)
+    p_all = np.array([1.0 + eps] + [abs(d) + eps for op in ops for d in op.get("td_errors", [])])
+    rtol = _rtol(adapter, 0.0, p_all, alpha)
+    refcla = {"max_priority": "historical", "p1": "1"}
+    try:
+        _check_writes(out, _writes_oracle(cap, ops, replacement, eps, refcla), gone, alpha, rtol)
+    except AssertionError:
+        for setting in alternative_settings(refcla, refcla):
+            try:
+                oracle = _writes_oracle(cap, ops, replacement, eps, setting)
+                _check_writes(out, oracle, gone, alpha, rtol)
+            except AssertionError:
+                continue
+            changed = {k: v for k, v in setting.items() if v != refcla[k]}
+            names = " and ".join(
+                f"refcla's convention {k} ({CONVENTIONS[k].decision})" for k in sorted(changed)
+            )
+            pytest.xfail(f"convention: differs from {names}; passes under {describe(changed)}")
+        raise
