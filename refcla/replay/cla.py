@@ -137,6 +137,9 @@ class ClassifiedReplay(ClaCheckpoint, PrioritizedReplay):
     frozen_rounding:
         ``"half_up"`` (default, decision C2) or ``"floor"``: F = ``floor(N f)``, the
         alternative reading of N/5 (133 instead of 134 at N = 669; decision CV4).
+    max_priority, p1:
+        The new-transition priority conventions of ``PrioritizedReplay`` (decision R4;
+        ``ReplayConfig``).
 
     Counters (``counters``) follow Table I: ``segmentation_inferences`` and
     ``sorted_elements`` (φN per segmentation), ``listed_elements`` (N per
@@ -160,6 +163,8 @@ class ClassifiedReplay(ClaCheckpoint, PrioritizedReplay):
         track_lifetimes: bool = True,
         *,
         frozen_rounding: str = _DEFAULTS.frozen_rounding,
+        max_priority: str = _DEFAULTS.max_priority,
+        p1: str = _DEFAULTS.p1,
         C: float | None = None,  # noqa: N803 (the 0.1 keyword)
     ) -> None:
         if C is not None:
@@ -174,6 +179,8 @@ class ClassifiedReplay(ClaCheckpoint, PrioritizedReplay):
             phi=phi,
             frozen_fraction=frozen_fraction,
             frozen_rounding=frozen_rounding,
+            max_priority=max_priority,
+            p1=p1,
         )
         self._init_storage(capacity, obs_dim, act_dim, config, dtype, "fifo", track_lifetimes)
         self._init_cla()

@@ -36,6 +36,15 @@ WEIGHT_NORMS = ("batch", "global")
 #: alternative reading the cross-check kit names ``frozen_rounding`` (decision CV4).
 FROZEN_ROUNDINGS = ("half_up", "floor")
 
+#: Which maximum a new transition's priority is (Alg. 1 l. 11): ``historical``, the
+#: largest p ever assigned (decision R4), or ``current``, the largest p stored now (read
+#: before the write); the cross-check kit names this convention ``max_priority`` (CV1).
+MAX_PRIORITIES = ("historical", "current")
+
+#: The priority before any is assigned: ``1`` (Alg. 1 l. 3, decision R4) or ``1+eps``
+#: (1 + ε, as cpprb and TorchRL start); the kit's convention ``p1`` (CV1).
+P1S = ("1", "1+eps")
+
 
 @dataclasses.dataclass(frozen=True)
 class ReplayConfig:
@@ -61,6 +70,10 @@ class ReplayConfig:
     """Frozen region length as a fraction f of N (Alg. 3), in [0, 1]."""
     frozen_rounding: str = "half_up"
     """How N·f is rounded to the frozen length F: ``half_up`` (C2) or ``floor``."""
+    max_priority: str = "historical"
+    """A new transition's priority: the ``historical`` maximum (R4) or the ``current`` one."""
+    p1: str = "1"
+    """The priority before any is assigned: ``1`` (R4) or ``1+eps``."""
 
     def __post_init__(self) -> None:
         check_real(self.alpha, "alpha", 0.0)
@@ -73,6 +86,8 @@ class ReplayConfig:
         check_real(self.phi, "phi", 0.0, 1.0, low_open=True)
         check_real(self.frozen_fraction, "frozen_fraction", 0.0, 1.0)
         check_choice(self.frozen_rounding, "frozen_rounding", FROZEN_ROUNDINGS)
+        check_choice(self.max_priority, "max_priority", MAX_PRIORITIES)
+        check_choice(self.p1, "p1", P1S)
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:

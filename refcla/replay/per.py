@@ -182,6 +182,11 @@ class PrioritizedReplay(PerCheckpoint):
         ``"fifo"`` (default, circular) or ``"smallest"`` (overwrite the smallest p**α once full).
     track_lifetimes:
         Keep a ``LifetimeTracker`` (``lifetime``) of births, lifetimes and swaps.
+    max_priority, p1:
+        The open conventions of a new transition's priority (decisions R4, CV1):
+        ``"historical"`` (default: the largest p ever assigned) or ``"current"`` (the
+        largest p stored now, read before the write; O(size) per ``add``), starting at
+        ``"1"`` (default) or ``"1+eps"``.
 
     ``from_config`` builds one from a ``ReplayConfig``; ``config`` is the buffer's.
     """
@@ -197,8 +202,12 @@ class PrioritizedReplay(PerCheckpoint):
         weight_norm: str = _DEFAULTS.weight_norm,
         replacement: str = "fifo",
         track_lifetimes: bool = True,
+        max_priority: str = _DEFAULTS.max_priority,
+        p1: str = _DEFAULTS.p1,
     ) -> None:
-        config = ReplayConfig(alpha=alpha, epsilon=epsilon, weight_norm=weight_norm)
+        config = ReplayConfig(
+            alpha=alpha, epsilon=epsilon, weight_norm=weight_norm, max_priority=max_priority, p1=p1
+        )
         self._init_storage(capacity, obs_dim, act_dim, config, dtype, replacement, track_lifetimes)
 
     @classmethod
@@ -255,8 +264,11 @@ class PrioritizedReplay(PerCheckpoint):
         # min tree is kept only when something reads it (global IS weights, or the
         # "replace the smallest" policy).
         self.tree = SumTree(n, min_tree=self._global or self._smallest)
-        # Historical maximum priority, p_1 = 1 (Alg. 1 l. 3).
-        self._max_p = np.ones(1, dtype=np.float64)
+        # Historical maximum priority, p_1 = 1 (Alg. 1 l. 3; 1 + ε with p1="1+eps"). With
+        # max_priority="current" it is set to the largest stored p before each write.
+        self._p1 = 1.0 + config.epsilon if config.p1 == "1+eps" else 1.0
+        self._current_max = config.max_priority == "current"
+        self._max_p = np.full(1, self._p1, dtype=np.float64)
         # Largest admissible mass: N of them still sum to a finite total.
         self._m_max = float(np.finfo(np.float64).max) / n
         self._wp = 0  # Alg. 1 l. 4: kappa = 0
@@ -320,7 +332,10 @@ class PrioritizedReplay(PerCheckpoint):
 
     @property
     def max_priority(self) -> float:
-        """Largest priority p ever assigned (1 before any update), given to new transitions."""
+        """The priority the next new transition gets: the largest p ever assigned (1 before
+        any, decision R4), or with ``max_priority="current"`` the largest p stored now."""
+        if self._current_max:
+            return float(self._p[: self._size].max()) if self._size else self._p1
         return float(self._max_p[0])
 
     @property
@@ -387,8 +402,13 @@ class PrioritizedReplay(PerCheckpoint):
         ):
             o, a, r, o2, d = self._check_add(obs, act, rew, next_obs, done)
         addr = self.write_pointer
+        if self._current_max:  # the largest p stored now, read before the write
+            kept = self._max_p[0]
+            self._max_p[0] = self._p[: self._size].max() if self._size else self._p1
         code = replay_write(*self._write_args, addr, o, a, r, o2, d)
         if code != OK:
+            if self._current_max:
+                self._max_p[0] = kept
             name = WRITE_FIELDS[code - 1]
             raise ValueError(
                 f"{name} must be finite in {self.dtype} (|x| <= {self._limit:.6g}), got {name}="

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from refcla.replay.config import ReplayConfig
 from refcla.replay.state import check_config, state_array, state_int, state_value
 from refcla.replay.sumtree import SumTree
 
@@ -18,6 +19,7 @@ __all__ = ["STATE_FORMAT", "PerCheckpoint"]
 
 #: Format tag of ``PrioritizedReplay.state_dict``.
 STATE_FORMAT = "refcla.replay.per/1"
+_DEFAULTS = ReplayConfig()
 
 
 class PerCheckpoint:
@@ -34,6 +36,13 @@ class PerCheckpoint:
             "weight_norm": self.weight_norm,
             "replacement": self.replacement,
             "track_lifetimes": self.lifetime is not None,
+            # The conventions are recorded only when not refcla's, so that the states
+            # written before the options existed still load into a default buffer.
+            **{
+                k: getattr(self.config, k)
+                for k in ("max_priority", "p1")
+                if getattr(self.config, k) != getattr(_DEFAULTS, k)
+            },
         }
 
     def state_dict(self) -> dict[str, object]:
@@ -143,8 +152,11 @@ class PerCheckpoint:
             if not np.array_equal(mins[tree.size :], np.where(filled, leaves, np.inf)):
                 raise ValueError("replay state: mins leaves must equal the filled sums leaves")
         max_p = float(arrays["max_p"][0])
-        if not (math.isfinite(max_p) and max_p >= 1.0 and (size == 0 or max_p >= p[:size].max())):
-            raise ValueError("replay state: max_p must be finite, >= 1 and >= every p")
+        # The historical maximum starts at p_1 and never decreases; the current one (set
+        # before each write) only bounds what is stored.
+        low = 0.0 if self._current_max else self._p1
+        if not (math.isfinite(max_p) and max_p >= low and (size == 0 or max_p >= p[:size].max())):
+            raise ValueError(f"replay state: max_p must be finite, >= {low:g} and >= every p")
         for name in ("obs", "act", "rew", "next_obs"):
             if not np.all(np.isfinite(arrays[name])):
                 raise ValueError(f"replay state: {name} must be finite")

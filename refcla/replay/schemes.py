@@ -33,7 +33,7 @@ __all__ = ["SCHEMES", "make_replay", "scheme_options"]
 #: The scheme names, in the order the paper introduces them.
 SCHEMES = ("uniform", "per", "per+cla", "per+smallest")
 
-_PER_OPTIONS = ("alpha", "epsilon", "dtype", "weight_norm", "track_lifetimes")
+_PER_OPTIONS = ("alpha", "epsilon", "dtype", "weight_norm", "track_lifetimes", "max_priority", "p1")
 # "C" is the 0.1 name of "tanh_c": accepted (with a DeprecationWarning) for one release.
 _CLA_OPTIONS = ("n_segments", "tanh_c", "phi", "frozen_fraction", "frozen_rounding", "C")
 _OPTIONS = {
