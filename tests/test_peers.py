@@ -49,9 +49,10 @@ def test_every_adapter_declaration_is_accepted_by_the_kit(spec: str) -> None:
     adapter_cls = getattr(module, obj)
     caps = parse_capabilities(adapter_cls.capabilities.fget(adapter_cls))
     assert caps.to_json(), f"{spec} declares nothing"
-    # what the kit cannot take yet is kept aside, never passed on
+    # what the kit cannot take yet is kept aside, never passed on; nothing is left (PK3)
     waiting = adapter_cls.waiting
     assert set(_declare.pending(waiting)) == set(waiting) - set(FEATURES)
+    assert _declare.pending(waiting) == {}
 
 
 def test_merge_passes_on_only_keys_the_kit_knows() -> None:
@@ -83,22 +84,26 @@ def test_cpprb_global_normalisation_and_own_randomness_are_na(capsys) -> None:
 
 
 @_needs("tianshou")
-def test_tianshou_fixed_eps_is_na_and_lo_hi_intervals_flagged(capsys) -> None:
+def test_tianshou_at_its_eps_and_lo_hi_intervals_are_design_differences(capsys) -> None:
     doc = _check(
         "validation.peers.tianshou_adapter:TianshouAdapter", "sumtree,sampling,replacement", capsys
     )
-    for unit in ("sampling", "replacement"):
-        cases = [c for c in doc["cases"] if c["unit"] == unit]
-        assert cases and all(c["status"] == "n/a" for c in cases)
-        assert all("epsilon" in c["detail"] or "'smallest'" in c["detail"] for c in cases)
-        assert any("epsilon" in c["detail"] for c in cases)
+    # its fixed eps: the cases run at it, recomputed by refcla (PK7)
+    assert any("declared epsilon" in n for n in doc["notes"])
+    assert _case(doc, "replacement", 1)["status"] == "pass"
+    assert _case(doc, "sampling", 1)["outputs"]["priorities"]["status"] == "pass"
     first = _case(doc, "sumtree", 1)
-    assert first["outputs"]["argmin"] == {"status": "n/a", "detail": "declared absent"}
+    assert first["outputs"]["argmin"]["status"] == "n/a"
+    assert first["outputs"]["argmin"]["category"] == "design difference"
     assert first["outputs"]["leaves"]["status"] == "pass"
-    assert first["outputs"]["total"]["status"] == "pass"
-    # (lo, hi] intervals: a query equal to a prefix sum goes to the previous leaf
+    # (lo, hi] intervals, declared: the boundary queries match the declared answer (PK2)
     assert "Boundary" in first["flags"]
-    assert first["outputs"]["indices"]["status"] == "fail"
+    v = first["outputs"]["indices"]
+    assert v["status"] == "n/a" and v["category"] == "design difference"
+    assert "(lo, hi] intervals" in v["detail"]
+    # a query at the total, which Tianshou refuses: unexplained, with the case's hint
+    at_total = _case(doc, "sumtree", 2)["outputs"]["indices"]
+    assert at_total["category"] == "unexplained" and "QueryAtTotal:" in at_total["hint"]
 
 
 def test_the_page_is_rebuilt_from_stored_results() -> None:
@@ -118,3 +123,21 @@ def test_the_page_is_rebuilt_from_stored_results() -> None:
             if (ROOT / "validation/peers/results" / f"{p.name}.json").exists()
         ]
     )
+
+
+def test_known_bugs_point_at_places_the_kit_reports() -> None:
+    """Each real bug of issue 14 sits where the stored results show the kit's own
+    ``unexplained`` verdict (or, for TorchRL, the loader error that kept it from running)."""
+    folder = ROOT / "validation" / "peers" / "results"
+    results = {p.stem: json.loads(p.read_text()) for p in folder.glob("*.json")}
+    if not results:
+        pytest.skip("no stored peer results")
+    for bug in report.KNOWN_BUGS:
+        r = results.get(bug["peer"])
+        if r is None:
+            continue
+        text = report._verdict_at(r, bug["where"])
+        if r.get("status") == "run":
+            assert text.startswith("fail **unexplained**"), (bug["bug"], text)
+        else:
+            assert text.startswith("not run here: ImportError"), (bug["bug"], text)

@@ -10,13 +10,17 @@ Translations (API only; nothing in cpprb is corrected):
 - ``stratified_sample``: ``n`` adds, ``update_priorities(arange(n), |δ|)``, then
   ``sample(K, beta)``; ``indices`` = ``"indexes"``, ``weights`` = ``"weights"``.
 
-Declared capabilities: no injectable randomness (cpprb's C++ generator cannot be seeded
-or fed draws); global-only IS normalisation; no ``priorities`` (cpprb exposes neither p
-nor the leaves); no ``probabilities``; FIFO replacement only; no ``sumtree`` (the trees
-are not exposed) and no ``beta_schedule`` (β is an argument of ``sample``).
-Waiting for the kit (``PENDING``): float32 trees and weights. p₁ = 1 + ε (the first
-stored priority is (1 + eps)^α) needs no declaration: the kit reports it as its
-convention ``p1``.
+- ``sample_indices`` (statistical mode): the same filled buffer, then ``n_batches``
+  calls of ``sample(batch_size, beta)``; cpprb draws with its own generator (the seed
+  is not used: it cannot be given to cpprb).
+
+Declared capabilities: float32 trees and weights (``precision``); no injectable
+randomness (cpprb's C++ generator cannot be seeded or fed draws); global-only IS
+normalisation; no ``priorities`` (cpprb exposes neither p nor the leaves); no
+``probabilities``; FIFO replacement only; no ``sumtree`` (the trees are not exposed)
+and no ``beta_schedule`` (β is an argument of ``sample``). p₁ = 1 + ε (the first stored
+priority is (1 + eps)^α) needs no declaration: the kit reports it as its convention
+``p1``.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ PEER = "cpprb"
 
 #: What the kit can take today.
 DECLARED: dict[str, Any] = {
+    "precision": "float32",
     "injectable_randomness": False,
     "methods": {
         "stratified_sample": {
@@ -43,8 +48,8 @@ DECLARED: dict[str, Any] = {
     },
 }
 
-#: Declarations the kit has no key for yet (see ``_declare``).
-PENDING: dict[str, Any] = {"precision": "float32"}
+#: Declarations the kit has no key for yet (see ``_declare``): none left.
+PENDING: dict[str, Any] = {}
 
 
 def peer_version() -> str:
@@ -94,6 +99,34 @@ class CpprbAdapter:
             "indices": np.asarray(s["indexes"], dtype=np.int64).reshape(-1),
             "weights": np.asarray(s["weights"]).reshape(-1),
         }
+
+    def sample_indices(
+        self,
+        capacity: int,
+        alpha: float,
+        epsilon: float,
+        td_errors: Any,
+        beta: float,
+        weight_norm: str,
+        batch_size: int,
+        n_batches: int,
+        seed: int,
+    ) -> dict:
+        """``n_batches`` mini-batches from cpprb's own generator (``seed`` is unused)."""
+        if weight_norm != "global":
+            raise NotImplementedError("cpprb normalises IS weights globally only")
+        td = np.asarray(td_errors, dtype=np.float64)
+        rb = _buffer(capacity, alpha, epsilon)
+        for k in range(td.size):
+            rb.add(x=float(k))
+        rb.update_priorities(np.arange(td.size), np.abs(td))
+        idx = np.empty((int(n_batches), int(batch_size)), dtype=np.int64)
+        w = np.empty((int(n_batches), int(batch_size)), dtype=np.float32)
+        for b in range(int(n_batches)):
+            s = rb.sample(int(batch_size), beta=float(beta))
+            idx[b] = np.asarray(s["indexes"]).reshape(-1)
+            w[b] = np.asarray(s["weights"]).reshape(-1)
+        return {"indices": idx, "weights": w}
 
     def replay_writes(
         self, capacity: int, alpha: float, epsilon: float, replacement: str, ops: list

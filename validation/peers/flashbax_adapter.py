@@ -18,9 +18,15 @@ Translations (API only; nothing in flashbax is corrected):
   leaves of the filled slots, ``max_leaf_mass`` = ``max_recorded_priority`` (flashbax
   records the largest mass), ``write_pointer`` = ``current_index``.
 
-Declared capabilities: no min tree; no injectable randomness (JAX keys); no IS weights;
-α in [0, 1]; FIFO replacement only; leaf masses only (flashbax stores p^α, never p).
-Waiting for the kit (``PENDING``): float32 trees (JAX's default precision).
+- ``sample_indices`` (statistical mode): the same filled buffer, then ``n_batches``
+  calls of ``buffer.sample`` with keys folded from ``PRNGKey(seed)``.
+- A mini-batch larger than the buffer (``sample_batch_size > max_length``) is refused
+  by flashbax when the buffer is built; the adapter says so (``NotImplementedError``,
+  the case is skipped) instead of passing on the ``ValueError``.
+
+Declared capabilities: float32 trees (``precision``, JAX's default); no min tree; no
+injectable randomness (JAX keys); no IS weights; α in [0, 1]; FIFO replacement only;
+leaf masses only (flashbax stores p^α, never p).
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ PEER = "flashbax"
 
 #: What the kit can take today.
 DECLARED: dict[str, Any] = {
+    "precision": "float32",
     "min_tree": False,
     "injectable_randomness": False,
     "methods": {
@@ -45,8 +52,8 @@ DECLARED: dict[str, Any] = {
     },
 }
 
-#: Declarations the kit has no key for yet (see ``_declare``).
-PENDING: dict[str, Any] = {"precision": "float32"}
+#: Declarations the kit has no key for yet (see ``_declare``): none left.
+PENDING: dict[str, Any] = {}
 
 
 def peer_version() -> str:
@@ -114,6 +121,10 @@ class FlashbaxAdapter:
         import jax
         import jax.numpy as jnp
 
+        if int(batch) > int(capacity):
+            raise NotImplementedError(
+                f"flashbax draws at most max_length = {capacity} items per batch, not {batch}"
+            )
         buf = fbx.make_prioritised_item_buffer(
             max_length=int(capacity),
             min_length=1,
@@ -153,6 +164,35 @@ class FlashbaxAdapter:
             "indices": np.asarray(sample.indices, dtype=np.int64).reshape(-1),
             "probabilities": np.asarray(sample.probabilities).reshape(-1),
         }
+
+    def sample_indices(
+        self,
+        capacity: int,
+        alpha: float,
+        epsilon: float,
+        td_errors: Any,
+        beta: float,
+        weight_norm: str,
+        batch_size: int,
+        n_batches: int,
+        seed: int,
+    ) -> dict:
+        """``n_batches`` mini-batches drawn by flashbax with keys folded from ``seed``."""
+        import jax
+        import jax.numpy as jnp
+
+        td = np.asarray(td_errors, dtype=np.float64)
+        n = td.size
+        buf, add, set_priorities, state = self._buffer(capacity, batch_size, alpha)
+        for k in range(n):
+            state = add(state, jnp.asarray(float(k), dtype=jnp.float32))
+        state = set_priorities(state, jnp.arange(n), jnp.asarray(np.abs(td) + epsilon))
+        sample = jax.jit(buf.sample)
+        root = jax.random.PRNGKey(int(seed))
+        idx = np.empty((int(n_batches), int(batch_size)), dtype=np.int64)
+        for b in range(int(n_batches)):
+            idx[b] = np.asarray(sample(state, jax.random.fold_in(root, b)).indices).reshape(-1)
+        return {"indices": idx}
 
     def replay_writes(
         self, capacity: int, alpha: float, epsilon: float, replacement: str, ops: list

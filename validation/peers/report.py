@@ -6,13 +6,14 @@ checks through refcla's own command line:
 
 1. ``refcla golden check --adapter ... --json`` on the replay units;
 2. ``refcla conformance --adapter ... --profile dev`` (results read from pytest's JUnit XML);
-3. the statistical mode, when the installed kit has one (hook: :func:`_statistical`).
+3. ``refcla golden stat --adapter ... --json``, the statistical mode (:func:`_statistical`).
 
 Each peer's raw result goes to ``validation/peers/results/PEER.json``; the page is then
 built from those files only, so ``--from-results`` rebuilds it without any peer
 installed. Every verdict, reason and classification on the page is the kit's own
-output (verdicts, n/a reasons from the capability declarations, case flags and their
-notes); where the kit gives no category the page says so instead of guessing.
+output: the ``category`` of each failing or n/a output (``design difference``,
+``convention``, ``unexplained``, decision PK1), its n/a reason and hint, the
+``convention:`` outcome of a conformance property (PK8) and the statistical checks.
 """
 
 from __future__ import annotations
@@ -37,6 +38,13 @@ RESULTS = Path(__file__).resolve().parent / "results"
 PAGE = ROOT / "docs" / "peers.md"
 UNITS = "sumtree,sampling,replacement,beta"
 PROFILE = "dev"
+#: Why a peer's conformance run may be left out (``--no-conformance``).
+NO_CONFORMANCE = (
+    " (left out for flashbax: JAX compiles its buffer again for every Hypothesis example, "
+    "which makes the run very slow)"
+)
+#: Mini-batches per statistical scenario (the kit's default, 128,000 draws at K = 64).
+STAT_BATCHES = 2000
 
 
 @dataclass(frozen=True)
@@ -73,9 +81,7 @@ KNOWN_BUGS: tuple[dict[str, Any], ...] = (
         "peer": "torchrl-float64",
         "bug": "with float64 trees and batch size 1 the IS weight is a float32 0-dim tensor",
         "reproduce": "rb.sample(1, return_info=True)[1]['priority_weight'].dtype  # float32",
-        "where": {
-            "property": "test_stratified_sampling_draws_one_leaf_per_stratum_with_eq8_weights"
-        },
+        "where": {"scenario": "single", "check": "weights"},
     },
     {
         "peer": "flashbax",
@@ -91,7 +97,7 @@ KNOWN_BUGS: tuple[dict[str, Any], ...] = (
         "from 1 to 1e-6 read 1.0133e-6)",
         "reproduce": "set_batch_scan(init(2), [0, 1], [1, 1]) then [1e-6, 1e-6]; "
         "get_batch(state, [0, 1])  # 1.0133e-06, not 1e-06",
-        "where": {"unit": "replacement", "tcId": 2, "output": "priorities"},
+        "where": {"unit": "sumtree", "tcId": 20, "output": "leaves"},
     },
     {
         "peer": "flashbax",
@@ -115,20 +121,9 @@ def _env() -> dict[str, str]:
     return env
 
 
-def _help(python: str, *args: str) -> str:
-    proc = subprocess.run(
-        [*_cli(python), *args, "--help"], capture_output=True, text=True, env=_env(), cwd=ROOT
-    )
-    return proc.stdout
-
-
-def _golden(python: str, peer: Peer, caps_pending: dict[str, Any]) -> dict[str, Any]:
-    """``refcla golden check --json``; ``--precision`` when the kit has it and it is declared."""
+def _golden(python: str, peer: Peer) -> dict[str, Any]:
+    """``refcla golden check --json`` (the kit takes the declared precision itself)."""
     cmd = [*_cli(python), "golden", "check", "--adapter", peer.adapter, "--units", UNITS, "--json"]
-    options = _help(python, "golden", "check")
-    precision = caps_pending.get("precision")
-    if precision and "--precision" in options:
-        cmd += ["--precision", str(precision)]
     t0 = time.monotonic()
     proc = subprocess.run(cmd, capture_output=True, text=True, env=_env(), cwd=ROOT)
     out: dict[str, Any] = {
@@ -171,6 +166,9 @@ def _conformance(python: str, peer: Peer) -> dict[str, Any]:
                 if node is not None:
                     status = name
                     message = (node.get("message") or "").strip()
+                    if name == "skip" and "convention:" in message:
+                        status = "convention"  # the kit's xfail for a convention (PK8)
+                        message = message[message.index("convention:") :]
                     break
             out["properties"][case.get("name", "?")] = {
                 "status": status,
@@ -179,38 +177,24 @@ def _conformance(python: str, peer: Peer) -> dict[str, Any]:
     return out
 
 
-def _statistical(python: str, peer: Peer) -> dict[str, Any]:
-    """HOOK for the statistical mode (issue 14 §2), written before the mode exists.
-
-    When ``refcla.golden.statistical`` is importable and the command line offers it as
-    ``refcla golden check --statistical`` (the name is a guess: adjust it here when the
-    mode lands), its JSON report is stored; otherwise the result says why it did not run.
-    """
-    probe = subprocess.run(
-        [
-            python,
-            "-c",
-            "import importlib.util as u; print(bool(u.find_spec('refcla.golden.statistical')))",
-        ],
-        capture_output=True,
-        text=True,
-        env=_env(),
-        cwd=ROOT,
-    )
-    if probe.stdout.strip() != "True":
-        return {"status": "not available", "reason": "this kit has no refcla.golden.statistical"}
-    if "--statistical" not in _help(python, "golden", "check"):
-        return {
-            "status": "not wired",
-            "reason": "refcla.golden.statistical exists but `refcla golden check` has no "
-            "--statistical option; wire its entry point in validation/peers/report.py",
-        }
-    cmd = [*_cli(python), "golden", "check", "--adapter", peer.adapter, "--statistical", "--json"]
+def _statistical(python: str, peer: Peer, batches: int) -> dict[str, Any]:
+    """``refcla golden stat --adapter ... --json`` with ``batches`` mini-batches per scenario."""
+    cmd = [*_cli(python), "golden", "stat", "--adapter", peer.adapter, "--json"]
+    cmd += ["--batches", str(batches)]
+    t0 = time.monotonic()
     proc = subprocess.run(cmd, capture_output=True, text=True, env=_env(), cwd=ROOT)
+    out: dict[str, Any] = {
+        "command": " ".join(["refcla", *cmd[3:]]),
+        "exit_code": proc.returncode,
+        "seconds": round(time.monotonic() - t0, 1),
+    }
     try:
-        return {"status": "run", "exit_code": proc.returncode, "report": json.loads(proc.stdout)}
+        out["report"] = json.loads(proc.stdout)
+        out["status"] = "run"
     except json.JSONDecodeError:
-        return {"status": "error", "reason": (proc.stderr or proc.stdout).strip()[-2000:]}
+        out["status"] = "error"
+        out["reason"] = (proc.stderr or proc.stdout).strip()[-2000:]
+    return out
 
 
 def run_one(name: str) -> dict[str, Any]:
@@ -242,12 +226,13 @@ def run_one(name: str) -> dict[str, Any]:
 
     result["refcla_version"] = version("refcla")
     result["status"] = "run"
-    result["golden"] = _golden(python, peer, {**adapter.waiting})
+    result["golden"] = _golden(python, peer)
     if os.environ.get("REFCLA_PEERS_NO_CONFORMANCE") == "1":
         result["conformance"] = {"summary": "not run (--no-conformance)", "properties": {}}
     else:
         result["conformance"] = _conformance(python, peer)
-    result["statistical"] = _statistical(python, peer)
+    batches = int(os.environ.get("REFCLA_PEERS_STAT_BATCHES", STAT_BATCHES))
+    result["statistical"] = _statistical(python, peer, batches)
     return result
 
 
@@ -287,11 +272,8 @@ def _cell(status: str) -> str:
 
 
 def _classify(verdict: dict[str, Any]) -> str:
-    """The kit's classification of a failing output, if its verdict carries one."""
-    for key in ("category", "classification", "convention", "kind"):
-        if verdict.get(key):
-            return f"{key}: {verdict[key]}"
-    return "not classified by the kit"
+    """The kit's category of a failing output (``golden check --json``, decision PK1)."""
+    return verdict.get("category") or "no category from the kit"
 
 
 def render(results: list[dict[str, Any]]) -> str:
@@ -308,9 +290,12 @@ def render(results: list[dict[str, Any]]) -> str:
         "([capabilities](cross-check.md#capabilities)); nothing in a peer is corrected.",
         "Every verdict, reason and classification below is the kit's own output: the",
         "per-output verdicts of `refcla golden check`, the n/a reasons it derives from the",
-        "declarations, the case flags and their notes, and the outcomes of `refcla",
-        "conformance`. Where the kit gives a failure no category, the page says *not",
-        "classified by the kit* rather than guessing. Raw results:",
+        "declarations, the case flags and their notes, the outcomes of `refcla",
+        "conformance` and the checks of `refcla golden stat`. The kit puts every",
+        "difference from refcla's contract in one of three categories: *design difference*",
+        "(a declared capability explains it: n/a with the reason), *convention* (it passes",
+        "under another value of a named convention) or *unexplained* (a FAIL nothing",
+        "declared explains: a bug candidate, with the case's hint). Raw results:",
         "`validation/peers/results/*.json`; rebuild this page from them with",
         "`python -m validation.peers.report --from-results`, rerun everything with",
         "`python -m validation.peers.report` (peers from the `peers` and `peers-torchrl` extras).",
@@ -372,10 +357,35 @@ def render(results: list[dict[str, Any]]) -> str:
                 for r in run
             ]
             lines.append(f"| `{p}` | " + " | ".join(cells) + " |")
-        lines += ["", "## Statistical mode", ""]
+        lines += [
+            "",
+            "## Statistical mode",
+            "",
+            "| scenario / check | " + " | ".join(r["peer"] for r in run) + " |",
+            "|---|" + "---|" * len(run),
+        ]
+        stat_rows: dict[tuple[str, str], dict[str, str]] = {}
+        for r in run:
+            for sc in r.get("statistical", {}).get("report", {}).get("scenarios", []):
+                for check, v in sc.get("checks", {}).items():
+                    stat_rows.setdefault((sc["name"], check), {})[r["peer"]] = v["status"]
+        order = {"support": 0, "frequencies": 1, "weights": 2}
+        for (name, check), cells in sorted(
+            stat_rows.items(), key=lambda kv: (kv[0][0], order.get(kv[0][1], 9))
+        ):
+            row = [_cell(cells.get(r["peer"], "—")) for r in run]
+            lines.append(f"| {name} `.{check}` | " + " | ".join(row) + " |")
+        lines.append("")
         for r in run:
             st = r.get("statistical", {})
-            lines.append(f"- {r['peer']}: {st.get('status', '?')} ({st.get('reason', '')})")
+            if st.get("status") != "run":
+                lines.append(f"- {r['peer']}: {st.get('status', '?')}: `{st.get('reason', '')}`")
+                continue
+            said = "; ".join(st["report"].get("notes", []))
+            lines.append(
+                f"- {r['peer']}: `{st.get('command', '')}` (exit {st.get('exit_code')}, "
+                f"{st.get('seconds')} s)" + (f"; the kit's notes: {said}" if said else "")
+            )
     lines += ["", "## Every failure, as the kit reports it", ""]
     for r in run:
         lines += [f"### {r['peer']} {r.get('peer_version', '')}", ""]
@@ -388,8 +398,10 @@ def render(results: list[dict[str, Any]]) -> str:
         if golden.get("error"):
             lines += [f"kit error: `{golden['error']}`", ""]
         pend = dict(r.get("pending") or {})
-        if "--precision" in golden.get("command", ""):
-            pend.pop("precision", None)  # taken by the command line instead
+        for note in golden.get("report", {}).get("notes", []):
+            lines += [f"- the kit's note: {note}"]
+        if golden.get("report", {}).get("notes"):
+            lines.append("")
         if pend:
             lines += [
                 "Declared by the adapter but not yet expressible to the kit (so the failures"
@@ -427,7 +439,7 @@ def render(results: list[dict[str, Any]]) -> str:
                 )
                 g["tcIds"].append(case["tcId"])
                 g["flags"].update(case.get("flags", []))
-                g["class"].add(_classify(v))
+                g["class"].add(_classify(v) if name != "(case)" else case.get("category", ""))
         for (unit, name), g in sorted(groups.items()):
             first = g["first"]
             lines.append(
@@ -436,14 +448,29 @@ def render(results: list[dict[str, Any]]) -> str:
             )
             hint = "; ".join(f"*{f}*: {notes.get(unit, {}).get(f, '')}" for f in sorted(g["flags"]))
             if hint:
-                lines.append(f"  - the kit's flags on those cases: {hint}")
+                lines.append(f"  - the kit's hint (the flags of those cases): {hint}")
+        explained = _design_differences(golden.get("report", {}))
+        if explained:
+            lines += ["", "Design differences the kit derived from the declarations:", ""]
+            lines += [f"- {line}" for line in explained]
         conf = r.get("conformance", {})
-        lines += ["", f"`{conf.get('command', '')}`: {conf.get('summary', '')}", ""]
+        if conf.get("command"):
+            lines += ["", f"`{conf['command']}`: {conf.get('summary', '')}", ""]
+        else:
+            lines += ["", f"`refcla conformance`: {conf.get('summary', '')}{NO_CONFORMANCE}", ""]
         for p, v in sorted(conf.get("properties", {}).items()):
             if v["status"] in ("fail", "error"):
-                lines.append(
-                    f"- `{p}`: {v['status']}: `{v['message']}` — **not classified by the kit**"
-                )
+                lines.append(f"- `{p}`: {v['status']}: `{v['message']}` — **unexplained**")
+            elif v["status"] == "convention":
+                lines.append(f"- `{p}`: `{v['message']}` — **convention**")
+        st = r.get("statistical", {}).get("report", {})
+        for sc in st.get("scenarios", []):
+            for check, v in sc.get("checks", {}).items():
+                if v["status"] in ("fail", "error"):
+                    lines.append(
+                        f"- statistical `{sc['name']}` `.{check}`: {v['status']}: "
+                        f"`{v['detail']}` — **{v.get('category', 'unexplained')}**"
+                    )
         for rep in conf.get("reproduce", []):
             lines.append(f"  - {rep}")
         lines.append("")
@@ -475,9 +502,25 @@ def _summary(rep: dict[str, Any]) -> str:
     return f"cases: {cases}; outputs: {outs}"
 
 
+def _design_differences(rep: dict[str, Any]) -> list[str]:
+    """One line per (unit, output, reason) the kit made n/a by a declared alternative."""
+    seen: dict[tuple[str, str, str], list[int]] = {}
+    for case in rep.get("cases", []):
+        for name, v in (case.get("outputs") or {}).items():
+            if v.get("detail", "").startswith("design difference:"):
+                reason = v["detail"].split(";")[0]
+                seen.setdefault((case["unit"], name, reason), []).append(case["tcId"])
+    return [
+        f"`{unit}` `{name}` in tcId {', '.join(map(str, ids))}: {reason}"
+        for (unit, name, reason), ids in sorted(seen.items())
+    ]
+
+
 def _where(where: dict[str, Any]) -> str:
     if "property" in where:
         return f"conformance `{where['property']}`"
+    if "scenario" in where:
+        return f"statistical scenario `{where['scenario']}` check `{where['check']}`"
     return f"golden `{where['unit']}` tcId {where['tcId']} `{where['output']}`"
 
 
@@ -487,12 +530,21 @@ def _verdict_at(r: dict[str, Any], where: dict[str, Any]) -> str:
     if "property" in where:
         v = r.get("conformance", {}).get("properties", {}).get(where["property"], {})
         return f"{v.get('status', '—')} `{v.get('message', '')}`"
+    if "scenario" in where:
+        for sc in r.get("statistical", {}).get("report", {}).get("scenarios", []):
+            if sc["name"] == where["scenario"]:
+                v = sc["checks"].get(where["check"], {})
+                cat = f" **{v['category']}**" if v.get("category") else ""
+                return f"{v.get('status', '—')}{cat} `{v.get('detail', '')}`"
+        return "scenario not in the report"
     for case in r.get("golden", {}).get("report", {}).get("cases", []):
         if case["unit"] == where["unit"] and case["tcId"] == where["tcId"]:
             v = (case.get("outputs") or {}).get(where["output"])
             if v is None:
-                return f"{case['status']} `{case.get('detail', '')}`"
-            return f"{v['status']} `{v.get('detail', '')}`"
+                cat = f" **{case['category']}**" if case.get("category") else ""
+                return f"{case['status']}{cat} `{case.get('detail', '')}`"
+            cat = f" **{v['category']}**" if v.get("category") else ""
+            return f"{v['status']}{cat} `{v.get('detail', '')}`"
     return "case not in the report"
 
 

@@ -18,12 +18,16 @@ Translations (API only; nothing in Tianshou is corrected):
   ``max_priority`` = ``_max_prio`` and ``write_pointer`` = ``_insertion_idx`` (read only: the
   buffer has no public getter for either).
 
-Declared capabilities: i.i.d. sampling from NumPy's global generator (no injectable
+- ``sample_indices`` (statistical mode): the same filled buffer, NumPy's global
+  generator seeded with ``seed`` (Tianshou draws from it), then ``n_batches`` calls of
+  ``sample(batch_size)``: ``indices`` as sampled, ``weights`` = the batch's ``weight``.
+
+Declared capabilities: (lo, hi] search intervals (``get_prefix_sum_idx`` returns the
+smallest i with prefix sum >= q); the min tree over positive leaves only
+(``min_positive``); i.i.d. sampling from NumPy's global generator (no injectable
 randomness); ε fixed at float32's machine epsilon (cases with another ε are n/a);
 α > 0; no ``argmin``; FIFO replacement only; leaf masses only; no ``beta_schedule``
 (β is set with ``set_beta``, no schedule).
-Waiting for the kit (``PENDING``): (lo, hi] search intervals; the min over positive
-leaves only.
 """
 
 from __future__ import annotations
@@ -43,6 +47,8 @@ TIANSHOU_EPS = float(np.finfo(np.float32).eps)
 
 #: What the kit can take today.
 DECLARED: dict[str, Any] = {
+    "interval": "(lo, hi]",
+    "min_of": "positive leaves",
     "sampler": "iid",
     "injectable_randomness": False,
     "methods": {
@@ -58,8 +64,8 @@ DECLARED: dict[str, Any] = {
     },
 }
 
-#: Declarations the kit has no key for yet (see ``_declare``).
-PENDING: dict[str, Any] = {"interval": "(lo, hi]", "min_of": "positive leaves"}
+#: Declarations the kit has no key for yet (see ``_declare``): none left.
+PENDING: dict[str, Any] = {}
 
 
 def peer_version() -> str:
@@ -163,6 +169,34 @@ class TianshouAdapter:
             "probabilities": np.asarray(buf.weight[idx]) / buf.weight.reduce(),
             "weights": np.asarray(batch.weight, dtype=np.float64).reshape(-1),
         }
+
+    def sample_indices(
+        self,
+        capacity: int,
+        alpha: float,
+        epsilon: float,
+        td_errors: Any,
+        beta: float,
+        weight_norm: str,
+        batch_size: int,
+        n_batches: int,
+        seed: int,
+    ) -> dict:
+        """``n_batches`` mini-batches drawn by Tianshou from NumPy's global generator."""
+        td = np.asarray(td_errors, dtype=np.float64)
+        n = td.size
+        buf = _buffer(capacity, alpha, beta, weight_norm == "batch")
+        for k in range(n):
+            buf.add(_step(k))
+        buf.update_weight(np.arange(n), td)
+        np.random.seed(int(seed) % 2**32)  # noqa: NPY002 - the peer draws from it
+        idx = np.empty((int(n_batches), int(batch_size)), dtype=np.int64)
+        w = np.empty((int(n_batches), int(batch_size)), dtype=np.float64)
+        for b in range(int(n_batches)):
+            batch, where = buf.sample(int(batch_size))
+            idx[b] = np.asarray(where).reshape(-1)
+            w[b] = np.asarray(batch.weight).reshape(-1)
+        return {"indices": idx, "weights": w}
 
     def replay_writes(
         self, capacity: int, alpha: float, epsilon: float, replacement: str, ops: list

@@ -21,14 +21,19 @@ Translations (API only; nothing in TorchRL is corrected):
 - ``replay_writes``: the same buffer; ``add`` returns the address it wrote;
   ``write_pointer`` = the writer's ``_cursor`` (read only).
 
+- ``sample_indices`` (statistical mode): the same filled buffer, NumPy's and torch's
+  global generators seeded with ``seed``, then ``n_batches`` calls of
+  ``sample(batch_size, return_info=True)``: ``indices`` = ``info["index"]``,
+  ``weights`` = ``info["priority_weight"]`` (as returned, dtype included).
+
 Two modes: :class:`TorchrlAdapter` (``dtype=torch.float32``, TorchRL's default) and
 :class:`TorchrlFloat64Adapter` (``dtype=torch.float64``).
 
-Declared capabilities: i.i.d. sampling from NumPy's global generator (no injectable
-randomness); global-only IS normalisation; no ``argmin``; no ``probabilities``; FIFO
-replacement only; no ``beta_schedule``.
-Waiting for the kit (``waiting``): float32 trees (the default mode). p₁ = 1 + ε needs no
-declaration: the kit reports it as its convention ``p1``.
+Declared capabilities: float32 trees (``precision``, the default mode only); i.i.d.
+sampling from NumPy's global generator (no injectable randomness); global-only IS
+normalisation; no ``argmin``; no ``probabilities``; FIFO replacement only; no
+``beta_schedule``. p₁ = 1 + ε needs no declaration: the kit reports it as its
+convention ``p1``.
 """
 
 from __future__ import annotations
@@ -88,13 +93,14 @@ class TorchrlAdapter:
     """The kit's protocol over TorchRL's prioritised buffer (float32 trees)."""
 
     float64 = False
-    #: Declarations waiting for the kit (see ``_declare``).
-    waiting: dict[str, Any] = {"precision": "float32"}
+    #: Declarations waiting for the kit (see ``_declare``): none left.
+    waiting: dict[str, Any] = {}
 
     @property
     def capabilities(self) -> dict[str, Any]:
-        """The declaration above, with the pending keys the installed kit knows."""
-        return merge(DECLARED, self.waiting)
+        """The declaration above (float32 trees in this mode)."""
+        own = {} if self.float64 else {"precision": "float32"}
+        return merge({**DECLARED, **own}, self.waiting)
 
     def _dtype(self) -> Any:
         import torch
@@ -187,6 +193,38 @@ class TorchrlAdapter:
             "weights": np.asarray(info["priority_weight"]).reshape(-1),
         }
 
+    def sample_indices(
+        self,
+        capacity: int,
+        alpha: float,
+        epsilon: float,
+        td_errors: Any,
+        beta: float,
+        weight_norm: str,
+        batch_size: int,
+        n_batches: int,
+        seed: int,
+    ) -> dict:
+        """``n_batches`` mini-batches drawn by TorchRL from the seeded global generators."""
+        import torch
+
+        if weight_norm != "global":
+            raise NotImplementedError("TorchRL normalises IS weights globally only")
+        td = np.asarray(td_errors, dtype=np.float64)
+        n = td.size
+        rb = self._buffer(capacity, alpha, beta, epsilon)
+        for k in range(n):
+            rb.add(torch.tensor([float(k)]))
+        rb.update_priority(torch.arange(n), torch.as_tensor(np.abs(td), dtype=self._dtype()))
+        np.random.seed(int(seed) % 2**32)  # noqa: NPY002 - the peer draws from it
+        torch.manual_seed(int(seed))
+        idx, weights = [], []
+        for _ in range(int(n_batches)):
+            _data, info = rb.sample(int(batch_size), return_info=True)
+            idx.append(np.asarray(info["index"], dtype=np.int64).reshape(-1))
+            weights.append(np.asarray(info["priority_weight"]).reshape(-1))
+        return {"indices": np.stack(idx), "weights": np.stack(weights)}
+
     def replay_writes(
         self, capacity: int, alpha: float, epsilon: float, replacement: str, ops: list
     ) -> dict:
@@ -219,4 +257,3 @@ class TorchrlFloat64Adapter(TorchrlAdapter):
     """The same over float64 trees (``dtype=torch.float64``)."""
 
     float64 = True
-    waiting: dict[str, Any] = {}

@@ -76,10 +76,16 @@ def test_find_returns_the_positive_leaf_whose_interval_holds_the_query(adapter, 
     cum = np.concatenate([[0.0], np.cumsum(vals)])
     idx = ints(out["indices"])
     assert idx.shape == (len(queries),)
+    lo_hi = capabilities(adapter).feature("interval") == "(lo, hi]"  # declared (PK2)
+    first = int(np.nonzero(vals)[0][0])
     for q, j in zip(queries, idx, strict=True):
         assert 0 <= j < cap, f"query {q} returned {j} outside [0, {cap})"
         assert vals[j] > 0.0, f"query {q} returned zero leaf {j}"
-        assert cum[j] <= q < cum[j + 1], f"query {q} not in leaf {j}'s [{cum[j]}, {cum[j + 1]})"
+        if lo_hi:
+            ok = cum[j] < q <= cum[j + 1] or (q <= 0 and j == first)
+            assert ok, f"query {q} not in leaf {j}'s declared ({cum[j]}, {cum[j + 1]}]"
+        else:
+            assert cum[j] <= q < cum[j + 1], f"query {q} not in leaf {j}'s [{cum[j]}, {cum[j + 1]})"
     last = int(np.nonzero(vals)[0][-1])
     assert idx[-2] == last, f"total - ulp returned {idx[-2]}, not the last positive leaf {last}"
 
