@@ -717,7 +717,7 @@ def test_v1_specs_are_the_preregistered_protocol():
             c = r.config
             assert (c["steps"], c["eval_every"], c["eval_episodes"]) == (steps, every, 3)
             assert c["stop_at_target"] is True and c["checkpoint_every"] > 0
-            assert "dtype" not in c  # decided by the precision comparison (V30)
+            assert c["dtype"] == "float64"  # the default until float32 passes V30
     sizes = {"ip": (300, 600, 1000, 3000), "idp": (300, 669, 1200, 2000)}
     for task, steps, every in (("ip", 30_000, 1000), ("idp", 50_000, 2000)):
         rs = runs(f"v1_fig7_{task}")
