@@ -642,22 +642,10 @@ class RefclaSampler:
         """
         import numpy as np
 
-        from refcla.replay.per import PrioritizedReplay
+        from refcla.golden.adapters.refcla_adapter import RefclaAdapter
 
-        td = np.asarray(td_errors, dtype=np.float64).reshape(-1)
-        buf = PrioritizedReplay(
-            int(capacity),
-            1,
-            1,
-            alpha=float(alpha),
-            epsilon=float(epsilon),
-            weight_norm=weight_norm,
-            track_lifetimes=False,
-        )
-        zero = np.zeros(1)
-        for _ in range(td.size):
-            buf.add(zero, zero, 0.0, zero, False)
-        buf.update_priorities(np.arange(td.size, dtype=np.int64), td)
+        # The same filled buffer as the example adapter's sampling units.
+        buf = RefclaAdapter()._filled(capacity, alpha, epsilon, td_errors, weight_norm)
         rng = np.random.default_rng(seed)
         idx = np.empty((n_batches, batch_size), dtype=np.int64)
         w = np.empty((n_batches, batch_size), dtype=np.float64)
