@@ -219,3 +219,19 @@ def test_a_convention_difference_is_an_xfail_naming_it(tmp_path):
         "test_new_items_get_the_historical_max_priority: convention: differs from refcla's "
         "convention p1 (R4); passes under p1=1+eps"
     ) in out.stdout
+
+
+def test_timeout_stops_a_hanging_exec_driver(tmp_path):
+    """``--timeout`` reaches the ``--exec`` client: a driver that never answers fails the
+    suite within seconds, not after the default 60 s per response."""
+    import time
+
+    hang = f"{sys.executable} -c 'import time; time.sleep(120)'"
+    start = time.perf_counter()
+    run = _cli(["--exec", hang, "--timeout", "1", "-q", "--", "-k", "find_returns"], tmp_path)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "0 passed, 1 failed" in run.stdout
+    assert time.perf_counter() - start < 50
+    refused = _cli(["--adapter", BROKEN, "--timeout", "1"], tmp_path)
+    assert refused.returncode == 2
+    assert "--timeout applies to --exec only" in refused.stderr

@@ -262,6 +262,9 @@ def _cmd_conformance(args: argparse.Namespace) -> int:
 
     import pytest
 
+    if args.timeout is not None and args.exec_cmd is None:
+        print("refcla conformance: error: --timeout applies to --exec only", file=sys.stderr)
+        return 2
     profile = args.profile or os.environ.get("HYPOTHESIS_PROFILE") or "dev"
     extra = list(args.pytest_args or [])
     if extra[:1] == ["--"]:
@@ -290,6 +293,8 @@ def _cmd_conformance(args: argparse.Namespace) -> int:
         argv += ["--adapter", args.adapter]
     if args.exec_cmd:
         argv += ["--adapter-exec", args.exec_cmd]
+    if args.timeout is not None:
+        argv += ["--adapter-timeout", repr(args.timeout)]
     if args.database:
         argv += ["--conformance-database", args.database]
     argv += extra
@@ -338,6 +343,14 @@ def add_conformance_parser(subparsers: argparse._SubParsersAction) -> argparse.A
         default=None,
         metavar="CMD",
         help="a command speaking the JSON-lines protocol",
+    )
+    p.add_argument(
+        "--timeout",
+        type=_seconds,
+        default=None,
+        metavar="SECONDS",
+        help="seconds the --exec command has for each response (default 60); after the "
+        "first timeout it is killed and the remaining properties fail with the cause",
     )
     p.add_argument(
         "--profile",

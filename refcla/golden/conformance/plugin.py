@@ -41,6 +41,13 @@ def pytest_addoption(parser: pytest.Parser) -> None:
             help="a command speaking the JSON-lines adapter protocol",
         )
         group.addoption(
+            "--adapter-timeout",
+            default=None,
+            type=float,
+            metavar="SECONDS",
+            help="seconds an --adapter-exec command has for each response (default 60)",
+        )
+        group.addoption(
             "--conformance-profile",
             default=None,
             choices=sorted(_PROFILES),
@@ -133,6 +140,7 @@ def adapter(request: pytest.FixtureRequest) -> Iterator[Any]:
     cmd = _option(request.config, "--adapter-exec") or os.environ.get("REFCLA_ADAPTER_EXEC")
     if spec is None and cmd is None:
         spec = DEFAULT_ADAPTER
-    client = open_client(spec, cmd)
+    timeout = _option(request.config, "--adapter-timeout")
+    client = open_client(spec, cmd, timeout=timeout if cmd is not None else None)
     yield client
     client.close()
