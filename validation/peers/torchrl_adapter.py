@@ -1,8 +1,9 @@
 """TorchRL through the kit: ``torchrl.data.PrioritizedReplayBuffer`` and its segment trees.
 
-Written from TorchRL 0.15's Python sources; its C++ extension (``torchrl._torchrl``,
-which holds the segment trees) does not load with the CPU torch wheel available here,
-so the report marks TorchRL "not run here".
+Run with TorchRL 0.15.0 over torch 2.14.1: its C++ extension (``torchrl._torchrl``,
+which holds the segment trees) is built for torch 2.14 and does not load with torch
+2.13 (``unavailable`` then gives the loader's message and the report marks TorchRL
+"not run here"; decision PR6).
 
 Translations (API only; nothing in TorchRL is corrected):
 
@@ -12,8 +13,11 @@ Translations (API only; nothing in TorchRL is corrected):
   default priority being 1).
 - ``sumtree``: ``SumSegmentTreeFp32/Fp64(capacity)`` and ``MinSegmentTree`` of the same
   precision; sets in order as ``tree[i] = v``; a swap reads both leaves and sets them
-  crosswise; ``total`` = ``query(0, capacity)``, ``min`` = the min tree's
-  ``query(0, capacity)``; ``indices`` = ``scan_lower_bound(queries)``.
+  crosswise in each tree (a never-set leaf of the min tree holds its own empty value);
+  ``total`` = ``query(0, capacity)``, ``min`` = the min tree's ``query(0, capacity)``;
+  ``indices`` = ``scan_lower_bound(queries)`` with the queries as tensors of the
+  tree's dtype (the tree accepts no other); ``leaves`` = the sum tree's leaves as one
+  array (TorchRL's read of a single index gives a 0-dim tensor).
 - ``stratified_sample``: a buffer over ``LazyTensorStorage(capacity)``; ``n`` single
   ``add`` calls, ``update_priority(arange(n), |δ|)``, then ``sample(K,
   return_info=True)``: ``indices`` = ``info["index"]``, ``weights`` =
@@ -26,13 +30,17 @@ Translations (API only; nothing in TorchRL is corrected):
   ``sample(batch_size, return_info=True)``: ``indices`` = ``info["index"]``,
   ``weights`` = ``info["priority_weight"]`` (as returned, dtype included).
 
+TorchRL's console log (INFO lines on stdout by default) is sent to stderr, where it
+does not mix with the kit's ``--json`` output.
+
 Two modes: :class:`TorchrlAdapter` (``dtype=torch.float32``, TorchRL's default) and
 :class:`TorchrlFloat64Adapter` (``dtype=torch.float64``).
 
-Declared capabilities: float32 trees (``precision``, the default mode only); i.i.d.
-sampling from NumPy's global generator (no injectable randomness); global-only IS
-normalisation; no ``argmin``; no ``probabilities``; FIFO replacement only; no
-``beta_schedule``. p₁ = 1 + ε needs no declaration: the kit reports it as its
+Declared capabilities: (lo, hi] search intervals (``scan_lower_bound`` returns the
+first index whose prefix sum is not less than the query); float32 trees (``precision``,
+the default mode only); i.i.d. sampling from NumPy's global generator (no injectable
+randomness); global-only IS normalisation; no ``argmin``; no ``probabilities``; FIFO
+replacement only; no ``beta_schedule``. p₁ = 1 + ε needs no declaration: the kit reports it as its
 convention ``p1``.
 """
 
@@ -57,6 +65,7 @@ PEER = "torchrl"
 
 #: What the kit can take today.
 DECLARED: dict[str, Any] = {
+    "interval": "(lo, hi]",
     "sampler": "iid",
     "injectable_randomness": False,
     "methods": {
@@ -89,6 +98,19 @@ def unavailable() -> str | None:
     return None
 
 
+def _log_to_stderr() -> None:
+    """Send TorchRL's console log to stderr: it writes INFO lines to stdout by default,
+    where the kit's ``--json`` output goes."""
+    import logging
+    import sys
+
+    import torchrl  # noqa: F401 - sets up the "torchrl" logger
+
+    for handler in logging.getLogger("torchrl").handlers:
+        if type(handler) is logging.StreamHandler:  # not a file handler
+            handler.setStream(sys.stderr)
+
+
 class TorchrlAdapter:
     """The kit's protocol over TorchRL's prioritised buffer (float32 trees)."""
 
@@ -108,6 +130,7 @@ class TorchrlAdapter:
         return torch.float64 if self.float64 else torch.float32
 
     def _trees(self, capacity: int) -> tuple[Any, Any]:
+        _log_to_stderr()
         from torchrl._torchrl import (
             MinSegmentTreeFp32,
             MinSegmentTreeFp64,
@@ -141,11 +164,12 @@ class TorchrlAdapter:
         if swap_a is not None:
             for a, b in zip(np.asarray(swap_a).tolist(), np.asarray(swap_b).tolist(), strict=True):
                 pair = torch.tensor([a, b])
-                va, vb = (float(x) for x in total_tree[pair])
-                for tree in (total_tree, min_tree):
+                for tree in (total_tree, min_tree):  # each tree swaps its own leaves
+                    va, vb = (float(x) for x in tree[pair])
                     tree[pair] = torch.tensor([vb, va], dtype=self._dtype())
-        leaves = np.asarray(total_tree[torch.arange(cap)], dtype=np.float64)
-        found = total_tree.scan_lower_bound(torch.as_tensor(np.asarray(queries, dtype=np.float64)))
+        leaves = np.asarray(total_tree[torch.arange(cap)], dtype=np.float64).reshape(-1)
+        q = torch.as_tensor(np.asarray(queries, dtype=np.float64), dtype=self._dtype())
+        found = total_tree.scan_lower_bound(q)
         return {
             "leaves": leaves,
             "total": float(total_tree.query(0, cap)),
@@ -154,6 +178,7 @@ class TorchrlAdapter:
         }
 
     def _buffer(self, capacity: int, alpha: float, beta: float, epsilon: float) -> Any:
+        _log_to_stderr()
         from torchrl.data import LazyTensorStorage, PrioritizedReplayBuffer
 
         return PrioritizedReplayBuffer(
