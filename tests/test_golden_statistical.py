@@ -341,3 +341,22 @@ def test_false_alarm_rate_at_the_stated_family_rate():
     alarms = sum(not _run(IIDSampler(), n_batches=10, seed=1000 * s).ok for s in range(runs))
     lo, hi = stats.binom.ppf([0.0005, 0.9995], runs, FAMILY_ALPHA)
     assert lo <= alarms <= hi, alarms
+
+
+def test_weights_are_checked_for_a_port_without_injectable_randomness():
+    """A port that draws its own randomness (every peer) still gets Eq. (8) checked on the
+    indices it returned: only a declared absence makes the weights n/a here."""
+
+    class WeightsOnP(IIDSampler):
+        def sample_indices(self, **kw):
+            out = super().sample_indices(**kw)
+            p = np.abs(kw["td_errors"]) + kw["epsilon"]
+            pi = p[out["indices"]]
+            out["weights"] = (pi / pi.min(axis=1, keepdims=True)) ** -kw["beta"]
+            return out
+
+    caps = {"injectable_randomness": False}
+    good = _run(IIDSampler(capabilities=caps), n_batches=20)
+    assert set(_statuses(good, "weights").values()) == {"pass"}
+    bad = _run(WeightsOnP(capabilities=caps), n_batches=20)
+    assert set(_statuses(bad, "weights").values()) == {"fail"}

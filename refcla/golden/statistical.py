@@ -552,7 +552,10 @@ def run(
     report = StatReport(
         client.name, family_alpha, n_batches, batch_size, notes=notes, precision=precision
     )
-    weights_absent = "weights" in caps.absent_outputs("stratified_sample")
+    # Only a declared absence counts: weights n/a in the golden cases because the port
+    # draws its own randomness are exactly what this mode checks (Eq. (8) on its indices).
+    declared = caps.methods.get("stratified_sample")
+    weights_absent = declared is not None and "weights" in declared.absent
     testable: list[ScenarioResult] = []
     for k, sc in enumerate(chosen):
         res = ScenarioResult(sc)
