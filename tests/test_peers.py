@@ -137,7 +137,16 @@ def test_known_bugs_point_at_places_the_kit_reports() -> None:
         if r is None:
             continue
         text = report._verdict_at(r, bug["where"])
-        if r.get("status") == "run":
-            assert text.startswith("fail **unexplained**"), (bug["bug"], text)
+        if r.get("status") == "run" and "masked_by" in bug:
+            # The masking bug stops the kit first, and the page says so.
+            assert text.startswith("error **unexplained**"), (bug["bug"], text)
+            assert "was not reached" in text, (bug["bug"], text)
+        elif r.get("status") == "run":
+            # An exception out of the peer is an error, a wrong value a failure: both are
+            # the kit's "unexplained".
+            assert text.startswith(("fail **unexplained**", "error **unexplained**")), (
+                bug["bug"],
+                text,
+            )
         else:
             assert text.startswith("not run here: ImportError"), (bug["bug"], text)

@@ -82,6 +82,10 @@ KNOWN_BUGS: tuple[dict[str, Any], ...] = (
         "bug": "with float64 trees and batch size 1 the IS weight is a float32 0-dim tensor",
         "reproduce": "rb.sample(1, return_info=True)[1]['priority_weight'].dtype  # float32",
         "where": {"scenario": "single", "check": "weights"},
+        # In 0.15.0 no public call fills a float64 buffer (the bug above), so the kit's
+        # check of the lone weight is not reached on the real library; the same check
+        # catches a float32 weight on a mutant (tests/test_golden_statistical.py).
+        "masked_by": "a float64 buffer cannot take a single add",
     },
     {
         "peer": "flashbax",
@@ -533,7 +537,17 @@ def _verdict_at(r: dict[str, Any], where: dict[str, Any]) -> str:
     if "scenario" in where:
         for sc in r.get("statistical", {}).get("report", {}).get("scenarios", []):
             if sc["name"] == where["scenario"]:
-                v = sc["checks"].get(where["check"], {})
+                v = sc["checks"].get(where["check"])
+                if v is None:  # the kit stopped earlier in this scenario: say where and why
+                    stop = next(iter(sc["checks"].items()), None)
+                    if stop is None:
+                        return "—"
+                    name, v = stop
+                    cat = f" **{v['category']}**" if v.get("category") else ""
+                    return (
+                        f"{v.get('status', '—')}{cat} `{v.get('detail', '')}` "
+                        f"(at the {name} check: the {where['check']} check was not reached)"
+                    )
                 cat = f" **{v['category']}**" if v.get("category") else ""
                 return f"{v.get('status', '—')}{cat} `{v.get('detail', '')}`"
         return "scenario not in the report"
