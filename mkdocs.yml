@@ -26,6 +26,7 @@ nav:
   - Environments: environments.md
   - Golden format: golden-format.md
   - Cross-check: cross-check.md
+  - Peer libraries: peers.md
   - Validation: validation.md
   - Performance: performance.md
 
