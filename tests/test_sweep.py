@@ -705,9 +705,11 @@ def test_v1_specs_are_the_preregistered_protocol():
     def points(rs):
         return {(r.config["scheme"], r.config["capacity"], r.config["phi"]) for r in rs}
 
-    for task, steps, every, n, m in (
-        ("ip", 50_000, 1000, 1000, 1102),
-        ("idp", 100_000, 2000, 669, 698),
+    # v1.2 (V32): up to 150,000 / 250,000 steps, ending once solved, never before the
+    # v1 window of 50,000 / 100,000 steps.
+    for task, steps, window, every, n, m in (
+        ("ip", 150_000, 50_000, 1000, 1000, 1102),
+        ("idp", 250_000, 100_000, 2000, 669, 698),
     ):
         rs = runs(f"v1_fig6_{task}")
         assert len(rs) == 4 * 30 and {r.config["seed"] for r in rs} == set(range(30))
@@ -716,6 +718,7 @@ def test_v1_specs_are_the_preregistered_protocol():
         for r in rs:
             c = r.config
             assert (c["steps"], c["eval_every"], c["eval_episodes"]) == (steps, every, 3)
+            assert c["stop_when_solved"] is True and c["min_steps"] == window
             assert c["stop_at_target"] is True and c["checkpoint_every"] > 0
             assert c["dtype"] == "float64"  # the default until float32 passes V30
     sizes = {"ip": (300, 600, 1000, 3000), "idp": (300, 669, 1200, 2000)}

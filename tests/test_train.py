@@ -422,3 +422,32 @@ def test_bootstrap_truncation_decides_the_stored_done_flag(tmp_path, monkeypatch
             length = 0
     assert truncations.any()
     np.testing.assert_array_equal(done[False], done[True] | truncations)
+
+
+def _low_solved_threshold(trainer: Trainer, threshold: float) -> None:
+    trainer.spec = dataclasses.replace(trainer.spec, solved_threshold=threshold)
+
+
+def test_stop_when_solved_ends_the_run_once_solved_and_not_before_min_steps(tmp_path):
+    config = small_config(steps=3000, stop_when_solved=True, min_steps=700, checkpoint_every=0)
+    trainer = Trainer(config)
+    _low_solved_threshold(trainer, 3.0)  # every warm-up episode lasts at least 3 steps
+    summary = trainer.run(tmp_path)
+    assert 700 <= summary["steps"] < 3000
+    last = [e[2] for e in trainer.log.episodes[-100:]]
+    assert np.mean(last) >= 3.0
+    # No earlier episode end at or after min_steps met the criterion: the first one did.
+    eps = trainer.log.episodes
+    for k in range(len(eps) - 1):
+        if eps[k][1] >= 700 and k >= 99:
+            assert np.mean([e[2] for e in eps[k - 99 : k + 1]]) < 3.0, k
+    off = Trainer(dataclasses.replace(config, stop_when_solved=False))
+    _low_solved_threshold(off, 3.0)
+    assert off.run(tmp_path / "off")["steps"] == 3000
+
+
+def test_stop_when_solved_is_checked():
+    with pytest.raises(ValueError, match="min_steps"):
+        small_config(steps=100, min_steps=200)
+    with pytest.raises(TypeError, match="stop_when_solved"):
+        small_config(stop_when_solved=1)

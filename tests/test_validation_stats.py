@@ -147,3 +147,20 @@ def test_evaluation_metrics_and_drops():
     assert metrics.drops(np.array([100.0, 200.0]), 1000.0) == 0
     assert metrics.mean_return_first(np.arange(5.0), 3) == 1.0
     assert math.isnan(metrics.mean_return_first(np.arange(5.0), 6))
+
+
+def test_a_run_that_may_stop_when_solved_is_read_over_its_min_steps_window():
+    """Protocol v1.2: the evaluation metrics read every run over the same window."""
+    evals = np.array([[1000.0, 10.0], [2000.0, 20.0], [3000.0, 1000.0]])
+    episodes = np.array([[1, 500, 5.0, 500], [2, 3000, 9.0, 2500]])
+
+    def run(config):
+        return metrics.Run("r", "a", config, {"steps": 3000}, episodes, evals, Path("."))
+
+    whole = metrics.run_metrics(run({"task": "inverted_pendulum", "seed": 0}))
+    windowed = metrics.run_metrics(
+        run({"task": "inverted_pendulum", "seed": 0, "stop_when_solved": True, "min_steps": 2000})
+    )
+    assert whole["run_mean_eval"] == pytest.approx(1030 / 3)
+    assert windowed["run_mean_eval"] == pytest.approx(15.0)
+    assert windowed["final_eval"] == 20.0

@@ -45,6 +45,8 @@ METRICS = (
     ("drops", -1),
 )
 PRIMARY, SECONDARY = "steps_to_solved", "run_mean_eval"
+#: Fig. 7's primary metric (protocol v1.2, V32): the training return the paper plots.
+FIG7_PRIMARY = "mean_train_return_1E"
 
 
 def per_run_rows(runs: Sequence[Run], n_episodes: int) -> dict[int, dict]:
@@ -63,11 +65,14 @@ def compare_arms(
     b_runs: Sequence[Run],
     *,
     n_resamples: int = stats.N_RESAMPLES,
+    primary: str = PRIMARY,
 ) -> list[dict]:
     """One row per metric for arm a against arm b, plus a row each for the fraction
     solved (McNemar) and the s.d. ratio of the run-mean evaluation return.
 
-    The last row (``metric = "verdict"``) holds the claim's combined verdict.
+    The last row (``metric = "verdict"``) holds the claim's combined verdict, from
+    ``primary`` (steps to solved for Fig. 6; :data:`FIG7_PRIMARY` for Fig. 7, protocol
+    v1.2) and the run-mean evaluation return.
     """
     both = [*a_runs, *b_runs]
     if not a_runs or not b_runs:
@@ -125,13 +130,13 @@ def compare_arms(
         )
     )
     by = {r["metric"]: r for r in rows}
-    first, second = by[PRIMARY]["verdict"], by[SECONDARY]["verdict"]
+    first, second = by[primary]["verdict"], by[SECONDARY]["verdict"]
     rows.append(
         dict(
             metric="verdict",
-            n=by[PRIMARY]["n"],
+            n=by[primary]["n"],
             verdict=stats.combine_verdicts(first, second),
-            note=f"{PRIMARY}: {first}; {SECONDARY}: {second}",
+            note=f"{primary}: {first}; {SECONDARY}: {second}",
         )
     )
     return rows

@@ -36,7 +36,7 @@ from _common import (
     write_csv,
 )
 from _common import error_bars as _err
-from comparisons import COLUMNS, compare_arms, family, per_run_rows
+from comparisons import COLUMNS, FIG7_PRIMARY, compare_arms, family, per_run_rows
 from metrics import load_runs
 
 NAME = "fig7_v1"
@@ -117,7 +117,9 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 versus = f"PER M={size_of[('PER', target)]}"
                 keys = dict(task=task, family=task, arm=name, N=size_of[(name, mem)])
-                for row in compare_arms(rs, per[target], n_resamples=args.n_resamples):
+                for row in compare_arms(
+                    rs, per[target], n_resamples=args.n_resamples, primary=FIG7_PRIMARY
+                ):
                     comparisons.append(dict(keys, versus=versus, M_records=mem, **row))
         title = TASK_TITLES.get(task, task)
         steps = "/".join(f"{n:,}" for n in sorted({int(r.summary["steps"]) for r in runs}))

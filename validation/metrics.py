@@ -171,17 +171,28 @@ def drops(returns: np.ndarray, target: float) -> int:
     return count
 
 
+def evaluation_window(run: Run) -> np.ndarray:
+    """The evaluations the evaluation metrics read (protocol v1.2): a run that may end
+    once solved (``stop_when_solved``) is read up to its ``min_steps``, the window every
+    run of the comparison covers; any other run is read whole."""
+    window = run.config.get("min_steps") if run.config.get("stop_when_solved") else None
+    if not window:
+        return run.evals
+    return run.evals[run.evals[:, 0] <= window]
+
+
 def run_metrics(run: Run) -> dict:
     """The per-run scalars of protocol v1 (the E-dependent one is left to the comparison)."""
     info = TASKS[run.task]
     steps, episodes = solved(run.episodes, info.solved_threshold)
-    ev = run.evals[:, 1]
+    evals = evaluation_window(run)
+    ev = evals[:, 1]
     return {
         "steps_to_solved": steps,
         "episodes_to_solved": episodes,
         "n_episodes": int(run.episodes.shape[0]),
         "run_mean_eval": float(ev.mean()) if ev.size else math.nan,
-        "eval_area": eval_area(run.evals),
+        "eval_area": eval_area(evals),
         "final_eval": float(ev[-1]) if ev.size else math.nan,
         "drops": drops(ev, info.eval_target),
         "steps": int(run.summary.get("steps", run.config.get("steps", 0))),

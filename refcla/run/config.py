@@ -70,6 +70,12 @@ class TrainConfig:
     stop_at_target: bool = False
     """Stop exploration noise and CLA swaps at the first evaluation whose mean return reaches
     the task's ``eval_target`` (paper Fig. 5; protocol v1, decision V24)."""
+    stop_when_solved: bool = False
+    """End the run at the first episode where the trailing 100-episode training average
+    reaches the task's solved threshold (the paper's criterion), once ``min_steps`` steps
+    have run (protocol v1.2, decision V32)."""
+    min_steps: int = 0
+    """With ``stop_when_solved``: the run never ends before this step."""
     eval_every: int = 2_500
     """Run deterministic evaluation episodes every this many steps (at episode ends)."""
     eval_episodes: int = 3
@@ -120,6 +126,14 @@ class TrainConfig:
         check_bool(self.terminal_reward, "terminal_reward")
         check_bool(self.bootstrap_truncation, "bootstrap_truncation")
         check_bool(self.stop_at_target, "stop_at_target")
+        check_bool(self.stop_when_solved, "stop_when_solved")
+        check_int(self.min_steps, "min_steps", 0)
+        if self.min_steps > self.steps:
+            raise ValueError(f"min_steps must be <= steps = {self.steps}, got {self.min_steps}")
+        if self.stop_when_solved and TASKS[self.task].solved_threshold is None:
+            raise ValueError(
+                f"stop_when_solved needs a task with a solved threshold; {self.task!r} has none"
+            )
         if self.stop_at_target and TASKS[self.task].eval_target is None:
             raise ValueError(
                 f"stop_at_target needs a task with an evaluation target; {self.task!r} has none"

@@ -342,7 +342,7 @@ class Trainer:
             bar = tqdm(total=c.steps, initial=self.t, unit="step", dynamic_ncols=True)
         start = time.perf_counter() - self.wall
         try:
-            while self.t < c.steps:
+            while self.t < c.steps and not self._solved_stop():
                 t0 = self.t
                 ret, length = self._run_episode(c.steps)
                 self.episode += 1
@@ -416,6 +416,16 @@ class Trainer:
             "steps_per_s": self.t / self.wall if self.wall > 0 else None,
             "refcla_version": __version__,
         }
+
+    def _solved_stop(self) -> bool:
+        """``stop_when_solved``: the trailing 100-episode training average has reached the
+        solved threshold and ``min_steps`` steps have run (derived from the episode log,
+        so a resumed run stops where the uninterrupted one would)."""
+        c = self.config
+        if not c.stop_when_solved or self.t < c.min_steps or len(self.log.episodes) < 100:
+            return False
+        last = [e[2] for e in self.log.episodes[-100:]]
+        return float(np.mean(last)) >= self.spec.solved_threshold
 
     def _first_target_step(self) -> int | None:
         """Step of the first evaluation whose mean return reached the task's target."""
