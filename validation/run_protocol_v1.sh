@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Protocol v1 (docs/validation.md): run the figure sweeps seed-major and resumably.
+#
+# Seed s of every arm runs before seed s + 1 of any, so that each finished seed adds a
+# complete pair to every comparison, and the script can stop at any moment: a rerun
+# skips the finished runs and resumes the interrupted ones from their checkpoints.
+#
+#   bash validation/run_protocol_v1.sh [JOBS] [SPECS...]
+#
+# JOBS defaults to the number of cores; SPECS to the Fig. 6 sweeps, then Fig. 7's, the
+# buffer claims and the IP study (each by its name under validation/sweeps/).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+jobs="${1:-$(python -c 'import os; print(os.cpu_count())')}"
+shift || true
+specs=("$@")
+if [ ${#specs[@]} -eq 0 ]; then
+  specs=(v1_fig6_ip v1_fig6_idp)
+  after=(v1_fig7_ip v1_fig7_idp v1_buffer_idp v1_ip_sensitivity)
+else
+  after=()
+fi
+seed_count() {  # the spec's seeds (its top-level "seeds")
+  python -c 'import sys, tomllib; print(tomllib.load(open(sys.argv[1], "rb"))["seeds"])' \
+    "validation/sweeps/$1.toml"
+}
+run_seed_major() {
+  local max=0 n s
+  for s in "$@"; do n=$(seed_count "$s"); [ "$n" -gt "$max" ] && max=$n; done
+  for n in $(seq 1 "$max"); do
+    for s in "$@"; do
+      [ "$n" -le "$(seed_count "$s")" ] || continue
+      python -m refcla.run.sweep "validation/sweeps/$s.toml" --out "validation/results/$s" \
+        --seeds "$n" --jobs "$jobs" --no-progress
+    done
+  done
+}
+run_seed_major "${specs[@]}"
+[ ${#after[@]} -eq 0 ] || run_seed_major "${after[@]}"
