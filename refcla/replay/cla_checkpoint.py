@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from refcla.replay.cla_kernels import N_ROWS, N_TALLIES
-from refcla.replay.state import check_config, state_array, state_int, state_value
+from refcla.replay.state import check_config, non_default, state_array, state_int, state_value
 
 __all__ = ["STATE_FORMAT", "ClaCheckpoint", "REC_FIELDS"]
 
@@ -27,18 +27,13 @@ class ClaCheckpoint:
     """``state_dict`` / ``load_state_dict`` of a ``ClassifiedReplay``."""
 
     def _cla_config(self) -> dict[str, object]:
-        config: dict[str, object] = {
+        return {
             "n_segments": self._S,
             "C": self._C,
             "phi": self._phi,
             "frozen_fraction": self._f,
+            **non_default(self.config, ("frozen_rounding",)),
         }
-        # Recorded only when it is not the default, so that the checkpoints written
-        # before the option existed (all half-up) still load into a default buffer,
-        # and a floor-rounded state loads into a floor-rounded buffer only.
-        if self.config.frozen_rounding != "half_up":
-            config["frozen_rounding"] = self.config.frozen_rounding
-        return config
 
     def state_dict(self) -> dict[str, object]:
         """Everything needed to continue bit for bit, as plain JSON values and NumPy arrays.

@@ -11,15 +11,13 @@ import math
 
 import numpy as np
 
-from refcla.replay.config import ReplayConfig
-from refcla.replay.state import check_config, state_array, state_int, state_value
+from refcla.replay.state import check_config, non_default, state_array, state_int, state_value
 from refcla.replay.sumtree import SumTree
 
 __all__ = ["STATE_FORMAT", "PerCheckpoint"]
 
 #: Format tag of ``PrioritizedReplay.state_dict``.
 STATE_FORMAT = "refcla.replay.per/1"
-_DEFAULTS = ReplayConfig()
 
 
 class PerCheckpoint:
@@ -36,13 +34,7 @@ class PerCheckpoint:
             "weight_norm": self.weight_norm,
             "replacement": self.replacement,
             "track_lifetimes": self.lifetime is not None,
-            # The conventions are recorded only when not refcla's, so that the states
-            # written before the options existed still load into a default buffer.
-            **{
-                k: getattr(self.config, k)
-                for k in ("max_priority", "p1")
-                if getattr(self.config, k) != getattr(_DEFAULTS, k)
-            },
+            **non_default(self.config, ("max_priority", "p1")),
         }
 
     def state_dict(self) -> dict[str, object]:

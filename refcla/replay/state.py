@@ -65,6 +65,17 @@ def state_array(
     return v
 
 
+def non_default(config: object, names: tuple[str, ...]) -> dict[str, object]:
+    """The ``ReplayConfig`` fields ``names`` whose value is not the default, by name.
+
+    Conventions added after a state format was fixed are recorded only when they differ
+    from refcla's, so that the states written before they existed still load into a
+    default buffer (and a non-default state only into a buffer with the same option).
+    """
+    defaults = type(config)()
+    return {k: getattr(config, k) for k in names if getattr(config, k) != getattr(defaults, k)}
+
+
 def check_config(state: object, where: str, expected: dict) -> None:
     """The state's ``config`` must equal ``expected``; the error lists every difference."""
     cfg = state_value(state, "config", where)
