@@ -364,6 +364,8 @@ def test_missing_inputs_give_not_run_rows_with_their_command(ct, tmp_path):
     assert by["fig6.equal.IDP"]["command"] == "python validation/fig6_learning.py"
     assert by["correlation.IDP"]["command"] == "python validation/claims_buffer.py"
     assert by["precision"]["command"] == "python validation/precision.py"
+    assert by["ip.summary.IP"]["command"] == "python validation/ip_sensitivity.py"
+    assert len(rows) == 26  # the same rows as with every input present
     assert "python validation/fig7_buffer_size.py" in by["fig7.IP"]["measured"]
 
 

@@ -922,16 +922,21 @@ def ip_rows(figures: Path) -> list[dict]:
                 note=f"mean sample age: {text('mean_sample_age')}",
             )
         )
-    if rows is not None:
+    summary = dict(
+        base_of,
+        id="ip.summary.IP",
+        claim="IP question: the factors whose change moves the difference across 0",
+    )
+    if rows is None:
+        out.append(_not_run(summary, source, "ip"))
+    else:
         crossed = "; ".join(
             f"{IP_METRICS[m]}: {', '.join(cs) if cs else 'none'}" for m, cs in crossing.items()
         )
         n_ip = min((_int(r.get("n")) for r in out if r.get("status") != "not run"), default=0)
         out.append(
             dict(
-                base_of,
-                id="ip.summary.IP",
-                claim="IP question: the factors whose change moves the difference across 0",
+                summary,
                 comparison="every cell against the baseline cell's sign",
                 status=_status(n_ip, IP_SEEDS),
                 n=n_ip,
