@@ -109,3 +109,32 @@ def test_fig6_on_a_half_done_sweep_reports_n_per_arm_and_pairs_shared_seeds(
     # The legend states memory and n; the curves CSV the n of each point.
     curves = _common.read_csv(figures / "fig6_v1_curves.csv")
     assert {int(r["n"]) for r in curves if r["label"] == "per+smallest N=1000"} == {1}
+
+
+@pytest.fixture()
+def ip_sensitivity(monkeypatch):
+    pytest.importorskip("matplotlib")
+    pytest.importorskip("scipy")
+    monkeypatch.syspath_prepend(str(VALIDATION))
+    sys.modules.pop("ip_sensitivity", None)
+    import ip_sensitivity
+
+    return ip_sensitivity
+
+
+def test_a_zero_difference_does_not_cross_the_baseline(ip_sensitivity):
+    # A cell whose mean difference is exactly 0 has not moved the difference across 0
+    # (np.sign(0) != np.sign(x) used to call it a crossing); a zero baseline has no side.
+    crosses = ip_sensitivity.crosses_baseline
+    assert crosses(0.0, 5.0) is False
+    assert crosses(0.0, -5.0) is False
+    assert crosses(-1.0, 5.0) is True
+    assert crosses(2.0, 5.0) is False
+    assert crosses(3.0, 0.0) == ""
+    assert crosses(float("nan"), 1.0) == ""
+
+
+def test_the_paired_values_are_reported_in_seed_order(ip_sensitivity):
+    # Protocol v1.1 item 7: the sign change is reported with the paired values.
+    d = ip_sensitivity.paired_differences({2: 5.0, 0: 1.0, 1: 2.0}, {0: 0.5, 1: 3.0, 3: 9.0})
+    assert d == "0.5 -1"

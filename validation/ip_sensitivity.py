@@ -4,11 +4,12 @@ Reads the sweep ``v1_ip_sensitivity`` (``validation/sweeps/v1_ip_sensitivity.tom
 labels are ``"<factor>=<level> | <arm>"``: IP, PER at M = 1102 against PER+CLA at N = 1000,
 5 seeds per cell, one factor at a time from the baseline. For every cell, PER+CLA against
 PER of the same cell (for the C cells, which change only PER+CLA, against the baseline
-PER), paired by seed: the run-mean evaluation return, steps to solved (censored at the run
-length), the mean training return over episodes 1 … E and, from ``diagnostics.csv``, the
-mean age of the sampled experiences and of the buffer, each with a BCa interval (n = 5:
+PER), paired by seed (the per-seed differences in the ``differences`` column): the
+run-mean evaluation return, steps to solved (censored at the run length), the mean
+training return over episodes 1 … E and, from ``diagnostics.csv``, the mean age of the sampled experiences and of the buffer, each with a BCa interval (n = 5:
 *not* a 95 % interval, and no verdict; ``stats.interval_label``). ``crosses_baseline``
-says whether the cell's mean difference has the other sign than the baseline's, the
+says whether the cell's mean difference has the other sign than the baseline's (a zero
+difference does not cross; a zero baseline has no side), the
 protocol's reading of "the explanation the data support"; the interval says how firmly.
 
 Outputs (``validation/figures/``): ``ip_v1_sensitivity.png`` (a forest plot of the
@@ -41,6 +42,22 @@ def cells_of(runs: list) -> dict[str, dict[str, list]]:
         cell = r.label.split(" | ")[0]
         cells.setdefault(cell, {}).setdefault(r.config["scheme"], []).append(r)
     return cells
+
+
+def crosses_baseline(difference: float, baseline: float) -> bool | str:
+    """Whether a cell's mean difference lies on the other side of 0 than the baseline's
+    (protocol v1.1 item 7); ``""`` when either is undefined or the baseline is exactly 0.
+    A difference of exactly 0 has moved to 0, not across it."""
+    if math.isnan(difference) or math.isnan(baseline) or baseline == 0:
+        return ""
+    return bool(difference * baseline < 0)
+
+
+def paired_differences(a: dict[int, float], b: dict[int, float]) -> str:
+    """The per-seed differences a − b over the seeds both have, in seed order (as the
+    ``seeds`` column lists them), formatted to 6 significant digits."""
+    _, x, y = stats.paired_values(a, b)
+    return " ".join(f"{v:.6g}" for v in x - y)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -83,16 +100,16 @@ def main(argv: list[str] | None = None) -> int:
             side = -1 if metric == "steps_to_solved" else 1
             res = stats.compare_paired(xa, xb, side=side, n_resamples=args.n_resamples)
             rows.append(dict(cell=cell, metric=metric, versus="baseline PER" if per is base_per
-                             and cell != BASELINE else "same cell PER", **res))  # fmt: skip
+                             and cell != BASELINE else "same cell PER", **res,
+                             differences=paired_differences(xa, xb)))  # fmt: skip
     base = {r["metric"]: r["difference"] for r in rows if r["cell"] == BASELINE}
     for r in rows:
         b0 = base.get(r["metric"], math.nan)
-        crosses = bool(np.sign(r["difference"]) != np.sign(b0))
-        unknown = r["cell"] == BASELINE or math.isnan(b0) or math.isnan(r["difference"])
-        r["crosses_baseline"] = "" if unknown else crosses
+        same = r["cell"] == BASELINE
+        r["crosses_baseline"] = "" if same else crosses_baseline(r["difference"], b0)
     cols = ["cell", "metric", "versus", "n", "mean_a", "mean_b", "difference", "ci_low",
             "ci_high", "ci", "wilcoxon_p", "paired_t_p", "welch_p", "mannwhitney_p",
-            "cliffs_delta", "crosses_baseline", "verdict", "seeds"]  # fmt: skip
+            "cliffs_delta", "crosses_baseline", "verdict", "seeds", "differences"]  # fmt: skip
     write_csv(FIGURES / f"{NAME}_sensitivity.csv", rows, cols)
 
     plt = pyplot()
