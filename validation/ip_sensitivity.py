@@ -6,11 +6,12 @@ labels are ``"<factor>=<level> | <arm>"``: IP, PER at M = 1102 against PER+CLA a
 PER of the same cell (for the C cells, which change only PER+CLA, against the baseline
 PER), paired by seed (the per-seed differences in the ``differences`` column): the
 run-mean evaluation return, steps to solved (censored at the run length), the mean
-training return over episodes 1 … E and, from ``diagnostics.csv``, the mean age of the sampled experiences and of the buffer, each with a BCa interval (n = 5:
-*not* a 95 % interval, and no verdict; ``stats.interval_label``). ``crosses_baseline``
-says whether the cell's mean difference has the other sign than the baseline's (a zero
-difference does not cross; a zero baseline has no side), the
-protocol's reading of "the explanation the data support"; the interval says how firmly.
+training return over episodes 1 … E and, from ``diagnostics.csv``, the mean age of the
+sampled experiences and of the buffer, each with a BCa interval (n = 5: *not* a 95 %
+interval, and no verdict; ``stats.interval_label``). ``crosses_baseline`` says whether
+the cell's mean difference has the other sign than the baseline's (a zero difference does
+not cross; a zero baseline has no side), the protocol's reading of "the explanation the
+data support"; the interval says how firmly.
 
 Outputs (``validation/figures/``): ``ip_v1_sensitivity.png`` (a forest plot of the
 differences per cell) and ``ip_v1_sensitivity.csv``.
