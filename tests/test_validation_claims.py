@@ -462,3 +462,13 @@ def test_the_targets_are_the_committed_v1_specs(ct):
     assert {r.config["seed"] for r in sweep.expand(spec("precision"))} == set(
         range(ct.PRECISION_SEEDS)
     )
+
+
+def test_the_precision_rule_needs_both_tasks_indistinguishable(ct):
+    import precision
+
+    ok, bad, pending = "indistinguishable", "distinguishable", "undecided (n = 4 < 10)"
+    assert precision.overall([ok, ok]) == "float32 may be used"
+    assert precision.overall([ok]) == "float32 may not be used"  # one task is not both
+    assert precision.overall([ok, bad]) == "float32 may not be used"
+    assert precision.overall([ok, pending]) == "float32 may not be used yet"

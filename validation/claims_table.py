@@ -53,6 +53,7 @@ import stats
 from _common import FIGURES, read_csv, write_csv
 from comparisons import FIG7_PRIMARY, PRIMARY, SECONDARY
 from precision import decide as precision_decide
+from precision import overall as precision_overall
 
 NAME = "claims_v1"
 
@@ -147,6 +148,12 @@ class StaleInput(ValueError):
 
 
 # ------------------------------------------------------------------------ formatting
+
+
+def _read_input(figures: Path, name: str) -> list[dict] | None:
+    """The rows of the figure CSV ``FILES[name]`` in ``figures``; ``None`` when missing."""
+    path = figures / FILES[name]
+    return read_csv(path) if path.exists() else None
 
 
 def _float(v: object) -> float:
@@ -365,10 +372,8 @@ def _numbers(prefix: str, metric: str, r: dict, verdict: str, p_key: str = "wilc
 def fig6_rows(figures: Path) -> list[dict]:
     """Fig. 6 per task: the three comparisons, "more stable" and "shorter training"."""
     source = FILES["fig6"]
-    path = figures / source
-    rows = read_csv(path) if path.exists() else None
-    spath = figures / FILES["fig6_summary"]
-    summary = read_csv(spath) if spath.exists() else []
+    rows = _read_input(figures, "fig6")
+    summary = _read_input(figures, "fig6_summary") or []
     out = []
     for task, short in TASKS.items():
         groups: dict[str, dict[str, dict]] = {}
@@ -540,8 +545,7 @@ def _shorter(base: dict, versus: str, by: dict) -> dict:
 def fig7_rows(figures: Path) -> list[dict]:
     """Fig. 7 per task: the family of 12 points, summarised (decision VC5)."""
     source, cmd = FILES["fig7"], COMMANDS["fig7"]
-    path = figures / source
-    rows = read_csv(path) if path.exists() else None
+    rows = _read_input(figures, "fig7")
     out = []
     for task, short in TASKS.items():
         base = dict(
@@ -668,10 +672,10 @@ def correlation_rows(figures: Path) -> list[dict]:
         input=source,
         command=cmd,
     )
-    path = figures / source
-    if not path.exists():
+    rows = _read_input(figures, "correlation")
+    if rows is None:
         return [_not_run(base, source, "buffer")]
-    by = {r["metric"]: r for r in read_csv(path)}
+    by = {r["metric"]: r for r in rows}
     if "lag1_autocorr" not in by:
         return [_not_run(base, source, "buffer", f"no lag1_autocorr row in {source}")]
     r = by["lag1_autocorr"]
@@ -707,8 +711,7 @@ def correlation_rows(figures: Path) -> list[dict]:
 def stale_rows(figures: Path) -> list[dict]:
     """Stale boundaries against N, one row per φ (measured; the protocol gives no rule)."""
     source, cmd = FILES["stale"], COMMANDS["buffer"]
-    path = figures / source
-    rows = read_csv(path) if path.exists() else None
+    rows = _read_input(figures, "stale")
     out = []
     for phi in PHIS:
         base = dict(
@@ -782,8 +785,7 @@ def frozen_rows(figures: Path) -> list[dict]:
              "lets experiences never fade (IDP)", paper=paper, task="inverted_double_pendulum",
              n_target=FROZEN_SEEDS, input=source, command=cmd),
     ]  # fmt: skip
-    path = figures / source
-    rows = read_csv(path) if path.exists() else None
+    rows = _read_input(figures, "frozen")
     if not rows:
         why = "" if rows is None else f"no rows in {source}"
         return [_not_run(b, source, "buffer", why) for b in bases]
@@ -860,8 +862,7 @@ def ip_rows(figures: Path) -> list[dict]:
     """The IP question: per factor, the mean paired PER+CLA − PER difference per level and
     whether its sign differs from the baseline's (protocol v1.1 item 7)."""
     source, cmd = FILES["ip"], COMMANDS["ip"]
-    path = figures / source
-    rows = read_csv(path) if path.exists() else None
+    rows = _read_input(figures, "ip")
     base_of = dict(paper="docs/validation.md, protocol v1: why IP does not reproduce",
                    task="inverted_pendulum", n_target=IP_SEEDS, input=source,
                    command=cmd)  # fmt: skip
@@ -970,10 +971,9 @@ def precision_rows(figures: Path) -> list[dict]:
         input=source,
         command=cmd,
     )
-    path = figures / source
-    rows = read_csv(path) if path.exists() else []
+    rows = _read_input(figures, "precision")
     if not rows:
-        return [_not_run(base, source, "precision", "" if not path.exists() else "no rows")]
+        return [_not_run(base, source, "precision", "" if rows is None else "no rows")]
     parts, decisions = [], []
     for r in rows:
         row = {k: _float(r[k]) for k in ("ci_low", "ci_high", "mean_b")}
@@ -987,12 +987,7 @@ def precision_rows(figures: Path) -> list[dict]:
             f"{r['arm']}, n = {r['n']}: float32 − float64 {effect(*_ci(r))}, margin "
             f"±{number(_float(r['margin']))}, Wilcoxon p = {pvalue(_float(r['wilcoxon_p']))}: {got}"
         )
-    if len(rows) == 2 and all(d == "indistinguishable" for d in decisions):
-        verdict = "float32 may be used"
-    elif any(d.startswith("undecided") for d in decisions):
-        verdict = "float32 may not be used yet"
-    else:
-        verdict = "float32 may not be used"
+    verdict = precision_overall(decisions)
     n = min(_int(r["n"]) for r in rows)
     return [
         dict(

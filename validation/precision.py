@@ -42,6 +42,16 @@ def decide(row: dict) -> str:
     return "indistinguishable" if inside else "distinguishable"
 
 
+def overall(decisions: list[str]) -> str:
+    """The rule's outcome from the per-task decisions: float32 may be used only when both
+    tasks are ``indistinguishable``; ``... yet`` while a task is still undecided."""
+    if len(decisions) == 2 and all(d == "indistinguishable" for d in decisions):
+        return "float32 may be used"
+    if any(d.startswith("undecided") for d in decisions):
+        return "float32 may not be used yet"
+    return "float32 may not be used"
+
+
 def compare(runs: list[Run], n_resamples: int = stats.N_RESAMPLES) -> list[dict]:
     """One row per task: float32 against float64, paired by seed."""
     rows = []
@@ -108,15 +118,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['ci_high']:+.1f}] ({r['ci']}), margin ±{r['margin']:.1f}, Wilcoxon p = "
             f"{r['wilcoxon_p']:.3g}; speed float32/float64 {r['speed_ratio']:.2f}: {r['decision']}"
         )
-    decisions = [r["decision"] for r in rows]
-    overall = (
-        "float32 may be used"
-        if len(rows) == 2 and all(d == "indistinguishable" for d in decisions)
-        else "float32 may not be used yet"
-        if any(d.startswith("undecided") for d in decisions)
-        else "float32 may not be used"
-    )
-    print(f"rule (decision V30): {overall}")
+    print(f"rule (decision V30): {overall([r['decision'] for r in rows])}")
     return 0
 
 
