@@ -138,3 +138,12 @@ def test_the_paired_values_are_reported_in_seed_order(ip_sensitivity):
     # Protocol v1.1 item 7: the sign change is reported with the paired values.
     d = ip_sensitivity.paired_differences({2: 5.0, 0: 1.0, 1: 2.0}, {0: 0.5, 1: 3.0, 3: 9.0})
     assert d == "0.5 -1"
+
+
+def test_all_censored_needs_every_run_of_both_arms_at_the_run_length(ip_sensitivity):
+    censored = {"mean_a": 20000.0, "mean_b": 20000.0}
+    assert ip_sensitivity.all_censored([censored, censored], 20000)
+    assert not ip_sensitivity.all_censored(
+        [censored, {"mean_a": 15000.0, "mean_b": 20000.0}], 20000
+    )
+    assert not ip_sensitivity.all_censored([], 20000)

@@ -54,6 +54,12 @@ def crosses_baseline(difference: float, baseline: float) -> bool | str:
     return bool(difference * baseline < 0)
 
 
+def all_censored(rows: list[dict], steps: int) -> bool:
+    """Whether every run of these steps-to-solved rows is censored at ``steps`` (both arms'
+    means equal to it: no run of either arm solved)."""
+    return bool(rows) and all(r["mean_a"] == steps and r["mean_b"] == steps for r in rows)
+
+
 def paired_differences(a: dict[int, float], b: dict[int, float]) -> str:
     """The per-seed differences a − b over the seeds both have, in seed order (as the
     ``seeds`` column lists them), formatted to 6 significant digits."""
@@ -113,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
             "cliffs_delta", "crosses_baseline", "verdict", "seeds", "differences"]  # fmt: skip
     write_csv(FIGURES / f"{NAME}_sensitivity.csv", rows, cols)
 
+    longest = max((int(r.summary["steps"]) for r in runs), default=0)
     plt = pyplot()
     show = ("run_mean_eval", "steps_to_solved", "mean_sample_age")
     fig, axes = plt.subplots(1, len(show), figsize=(5.6 * len(show), 0.45 * len(cells) + 2.2))
@@ -126,6 +133,10 @@ def main(argv: list[str] | None = None) -> int:
         ax.axvline(0, color="k", lw=0.8)
         ax.set_yticks(ys, [f"{r['cell']} (n = {r['n']})" for r in sel])
         ax.set_xlabel(f"PER+CLA − PER, {metric.replace('_', ' ')}")
+        if metric == "steps_to_solved" and all_censored(sel, longest):
+            ax.text(0.5, 0.5, f"no run solved within\n{longest:,} steps (all censored)",
+                    transform=ax.transAxes, ha="center", va="center",
+                    bbox={"facecolor": "white", "alpha": 0.9})  # fmt: skip
     axes[0].set_title("IP sensitivity, one factor at a time\n(BCa intervals; n = 5 is not 95 %)")
     fig.tight_layout()
     path = save(fig, f"{NAME}_sensitivity")
