@@ -46,6 +46,28 @@ def test_the_final_evaluation_is_drawn_at_the_run_length(fig6):
     np.testing.assert_array_equal(m, [[1.0, 2.0, 3.0]])
 
 
+def test_the_training_curve_is_the_trailing_mean_as_of_each_step(fig6):
+    # Run a: episodes end at steps 10, 30, 35, 100 with returns 1, 3, 5, 7; window 2.
+    a = np.array([[1, 10, 1.0, 10], [2, 30, 3.0, 20], [3, 35, 5.0, 5], [4, 100, 7.0, 65]])
+    b = np.array([[1, 50, 2.0, 50], [2, 60, 4.0, 10]])
+    m = fig6.train_matrix([a, b], 2, np.array([5, 10, 34, 60, 99, 100]))
+    nan = np.nan
+    # a: nothing before step 10; then trailing means 1, (1+3)/2, (3+5)/2 at 35..99, (5+7)/2.
+    np.testing.assert_array_equal(m[0], [nan, 1.0, 2.0, 4.0, 4.0, 6.0])
+    # b: first episode ends at 50, its last step is 60: no value after it.
+    np.testing.assert_array_equal(m[1], [nan, nan, nan, 3.0, nan, nan])
+
+
+def test_an_arm_of_many_short_episodes_does_not_stretch_the_training_axis(fig6):
+    # Same steps, 100x the episodes: both runs give values on the same step grid.
+    few = np.array([[1, 500, 10.0, 500], [2, 1000, 20.0, 500]])
+    many = np.column_stack(
+        [np.arange(1, 201), np.arange(5, 1001, 5), np.ones(200), 5 * np.ones(200)]
+    )
+    m = fig6.train_matrix([few, many], 10, np.array([500, 1000]))
+    np.testing.assert_array_equal(m, [[10.0, 15.0], [1.0, 1.0]])
+
+
 def _v1_results(tmp_path, name, seeds, drop=()):
     """A synthetic run of a committed v1 spec; the runs in ``drop`` made unfinished."""
     pytest.importorskip("scipy")

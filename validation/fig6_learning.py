@@ -6,8 +6,11 @@ done: every output states n per arm. For each task and arm (its ``label``, with 
 memory M of Table I in the legend):
 
 * top, the **paper's metric**: the training return per episode (a trailing mean over
-  ``--window`` episodes within each run), the mean over seeds up to the last episode every
-  seed of the arm reached, with the **interquartile band** of the seeds (decision VA5:
+  ``--window`` episodes within each run) as of each step of the evaluation grid
+  (``train_matrix``; against steps, not episodes, so that an arm whose episodes collapse
+  to a few steps each does not stretch the axis, decision VA7), the mean over seeds up to
+  the last step every seed of the arm reached, with the **interquartile band** of the
+  seeds (decision VA5:
   a band of seeds rather than of the mean, so that the few IDP seeds that reach 9,100 do
   not squash the other arms);
 * bottom, the **evaluation metric**: the deterministic evaluation return on the grid
@@ -79,6 +82,26 @@ def eval_matrix(curves: dict, every: int, steps: int) -> tuple[np.ndarray, np.nd
     return xs, m
 
 
+def train_matrix(episodes: list[np.ndarray], window: int, grid: np.ndarray) -> np.ndarray:
+    """Each run's trailing mean of ``window`` training returns as of each grid step.
+
+    ``episodes`` holds one ``(n, 4)`` array per run (episode, end step, return, length,
+    as ``metrics.Run.episodes``). The value of a run at step g is the trailing mean at its
+    last episode that ended at or before g (NaN before its first episode ended). The
+    grid should stop at the last step every run reached (a run that ended earlier has no
+    value there: NaN)."""
+    grid = np.asarray(grid, dtype=np.float64)
+    out = np.full((len(episodes), grid.size), np.nan)
+    for i, ep in enumerate(episodes):
+        if ep.shape[0] == 0:
+            continue
+        ends, ma = ep[:, 1], moving_average(ep[:, 2], window)
+        k = np.searchsorted(ends, grid, side="right") - 1
+        ok = (k >= 0) & (grid <= ends[-1])
+        out[i, ok] = ma[k[ok]]
+    return out
+
+
 def expected_seeds(folder: Path) -> int | None:
     """Seeds per arm the sweep's spec asks for (None when the spec cannot say)."""
     try:
@@ -142,13 +165,14 @@ def main(argv: list[str] | None = None) -> int:
         for (lab, rs), color in zip(arms.items(), colors, strict=False):
             legend = f"{arm_legend(task, rs[0].config['scheme'], rs[0].config['capacity'], lab)}"
             legend += f", n = {len(rs)}"
-            length = min(int(r.episodes.shape[0]) for r in rs)
-            m = np.array([moving_average(r.returns[:length], args.window) for r in rs])
-            x = np.arange(1, length + 1)
+            last = min(float(r.episodes[-1, 1]) if r.episodes.shape[0] else 0.0 for r in rs)
+            x = np.arange(every, last + 1, every, dtype=np.float64)
+            m = train_matrix([r.episodes for r in rs], args.window, x)
             med, q25, q75 = quartiles(m)
-            ax.plot(x, m.mean(axis=0), color=color, lw=1.6, label=legend)
+            with np.errstate(all="ignore"):
+                ax.plot(x, np.nanmean(m, axis=0), color=color, lw=1.6, label=legend)
             ax.fill_between(x, q25, q75, color=color, alpha=0.18, lw=0)
-            curves += curve_rows(task, lab, "train_episode", *thin(x, m))
+            curves += curve_rows(task, lab, "train_step", *thin(x, m))
             xs, em = eval_matrix({r.seed: r.evals.tolist() for r in rs}, every, steps)
             med, q25, q75 = quartiles(em)
             with np.errstate(all="ignore"):
@@ -198,8 +222,8 @@ def main(argv: list[str] | None = None) -> int:
         title = TASK_TITLES.get(task, task)
         head = f"{title}, {steps:,} steps per run, {arm_counts_text(counts, want)}"
         ax.set_title(f"{head}\ntraining return (paper's metric); band: interquartile range")
-        ax.set_xlabel("training episode")
-        ax.set_ylabel(f"episode return (trailing mean of {args.window})")
+        ax.set_xlabel("environment step")
+        ax.set_ylabel(f"training episode return (trailing mean of {args.window} episodes)")
         ax.legend(loc="upper left", fontsize=8)
         # Log axis (symlog if a value is <= 0): the arms that learn little stay readable
         # beside one that reaches the target (decision VA5).
