@@ -53,32 +53,14 @@ def test_rows_cover_every_pair_at_every_record(shadow):
 def test_shadows_started_from_the_master_stay_with_it_without_rounding(shadow, monkeypatch):
     # With the initial rounding made the identity, cast64 is the master bit for bit: the
     # shadows get exactly the master's batches and weights, in the master's order.
-    monkeypatch.setattr(
-        shadow,
-        "_shadow",
-        lambda master, dtype: _exact_copy(shadow, master, dtype),
-    )
+    exact = shadow._shadow
+    monkeypatch.setattr(shadow, "_shadow", lambda m, dtype: exact(m, dtype, round_start=False))
     rows = shadow.run_seed(_config(), every=100)
     for r in rows:
         if r["pair"] == "master-cast64":
             assert r["critic_distance"] == 0.0
             assert r["actor_distance"] == 0.0
             assert r["td_distance"] == 0.0
-
-
-def _exact_copy(module, master, dtype):
-    from refcla.agent import DDPG
-
-    p = master.get_parameters()
-    return DDPG.from_parameters(
-        master.obs_dim,
-        master.act_dim,
-        master.action_bound,
-        config=master.agent_config,
-        dtype=dtype,
-        actor=p["actor"].astype(dtype),
-        critic=p["critic"].astype(dtype),
-    )
 
 
 def test_store32_rounding_leaves_float32_values(shadow):

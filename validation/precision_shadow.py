@@ -71,11 +71,13 @@ def _round_to_float32(agent: DDPG) -> None:
             arr[...] = arr.astype(np.float32)
 
 
-def _shadow(master: DDPG, dtype: type) -> DDPG:
-    """An agent of ``dtype`` with the master's configuration and its parameters rounded
-    to float32 (targets equal to the networks, fresh optimisers)."""
+def _shadow(master: DDPG, dtype: type, round_start: bool = True) -> DDPG:
+    """An agent of ``dtype`` with the master's configuration and its parameters, rounded
+    to float32 unless ``round_start`` is False (targets equal to the networks, fresh
+    optimisers)."""
     p = master.get_parameters()
-    start = {name: p[name].astype(np.float32).astype(dtype) for name in ("actor", "critic")}
+    start_dtype = np.float32 if round_start else dtype
+    start = {name: p[name].astype(start_dtype).astype(dtype) for name in ("actor", "critic")}
     return DDPG.from_parameters(
         master.obs_dim,
         master.act_dim,
