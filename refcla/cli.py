@@ -369,8 +369,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             from refcla.threads import blas_threads
 
             with blas_threads(1):
-                return int(args.func(args) or 0)
-        return int(args.func(args) or 0)
+                code = int(args.func(args) or 0)
+        else:
+            code = int(args.func(args) or 0)
+        # Output still in the buffer (stdout to a pipe is block-buffered) meets a closed
+        # pipe here, inside the handler below, not in the interpreter's exit flush.
+        sys.stdout.flush()
+        return code
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
