@@ -25,7 +25,6 @@ def ch(monkeypatch):
 def _finish(folder: Path, rid: str, wall: object) -> None:
     run = folder / "runs" / rid
     run.mkdir(parents=True)
-    (run / "config.json").write_text("{}")
     (run / "summary.json").write_text(json.dumps({"wall_time_s": wall}))
 
 
