@@ -7,18 +7,17 @@
 #
 #   bash validation/run_protocol_v1.sh [JOBS] [SPECS...]
 #
-# JOBS defaults to the number of cores; SPECS to the Fig. 6 sweeps, then Fig. 7's, the
-# buffer claims and the IP study (each by its name under validation/sweeps/).
+# JOBS defaults to the number of cores; SPECS to every v1 sweep (each by its name under
+# validation/sweeps/), in one seed-major loop: round s runs seed s of each sweep that has
+# one, so a sweep of 10 seeds (Fig. 7, the buffer claims) is complete after round 10
+# instead of waiting for Fig. 6's 30. The order changes no run and no result.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs="${1:-$(python -c 'import os; print(os.cpu_count())')}"
 shift || true
 specs=("$@")
 if [ ${#specs[@]} -eq 0 ]; then
-  specs=(v1_fig6_ip v1_fig6_idp)
-  after=(v1_fig7_ip v1_fig7_idp v1_buffer_idp v1_ip_sensitivity)
-else
-  after=()
+  specs=(v1_fig6_ip v1_fig6_idp v1_fig7_ip v1_fig7_idp v1_buffer_idp v1_ip_sensitivity)
 fi
 seed_count() {  # the spec's seeds (its top-level "seeds")
   python -c 'import sys, tomllib; print(tomllib.load(open(sys.argv[1], "rb"))["seeds"])' \
@@ -36,4 +35,3 @@ run_seed_major() {
   done
 }
 run_seed_major "${specs[@]}"
-[ ${#after[@]} -eq 0 ] || run_seed_major "${after[@]}"
