@@ -133,6 +133,30 @@ def test_fig6_on_a_half_done_sweep_reports_n_per_arm_and_pairs_shared_seeds(
     assert {int(r["n"]) for r in curves if r["label"] == "per+smallest N=1000"} == {1}
 
 
+def test_the_planned_seeds_are_the_committed_specs_when_the_folder_ran_its_plan(fig6, tmp_path):
+    """A sweep run seed-major with ``--seeds 4`` records four seeds in its spec.json; the
+    figure's "n of N" must still count against the committed spec's 30."""
+    import json
+
+    from refcla.run import sweep
+
+    committed = sweep.load_spec(VALIDATION / "sweeps" / "v1_fig6_ip.toml")
+    planned = max(len(g["seed"]) for g in sweep.resolve_spec(committed)["grid"])
+    assert planned == 30
+
+    def folder(name, **kwargs):
+        out = tmp_path / name
+        out.mkdir()
+        spec = sweep.resolve_spec(committed, **kwargs)
+        (out / "spec.json").write_text(json.dumps(spec))
+        return out
+
+    assert fig6.expected_seeds(folder("part", seeds=4)) == 30
+    # Another configuration (here a shorter run) is not the committed plan: its own seeds.
+    assert fig6.expected_seeds(folder("other", seeds=4, overrides={"steps": 6000})) == 4
+    assert fig6.expected_seeds(tmp_path / "missing") is None
+
+
 @pytest.fixture()
 def ip_sensitivity(monkeypatch):
     pytest.importorskip("matplotlib")
