@@ -138,6 +138,8 @@ def test_the_planned_seeds_are_the_committed_specs_when_the_folder_ran_its_plan(
     figure's "n of N" must still count against the committed spec's 30."""
     import json
 
+    import _common
+
     from refcla.run import sweep
 
     committed = sweep.load_spec(VALIDATION / "sweeps" / "v1_fig6_ip.toml")
@@ -151,10 +153,10 @@ def test_the_planned_seeds_are_the_committed_specs_when_the_folder_ran_its_plan(
         (out / "spec.json").write_text(json.dumps(spec))
         return out
 
-    assert fig6.expected_seeds(folder("part", seeds=4)) == 30
+    assert _common.planned_seeds(folder("part", seeds=4)) == 30
     # Another configuration (here a shorter run) is not the committed plan: its own seeds.
-    assert fig6.expected_seeds(folder("other", seeds=4, overrides={"steps": 6000})) == 4
-    assert fig6.expected_seeds(tmp_path / "missing") is None
+    assert _common.planned_seeds(folder("other", seeds=4, overrides={"steps": 6000})) == 4
+    assert _common.planned_seeds(tmp_path / "missing") is None
 
 
 @pytest.fixture()

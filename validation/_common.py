@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from refcla.envs.tasks import TASKS
+from refcla.run.spec import load_spec, resolve_spec
 
 HERE = Path(__file__).resolve().parent
 #: Where the scripts write PNG and CSV (``$REFCLA_FIGURES`` overrides, e.g. in tests).
@@ -218,6 +219,31 @@ def arm_counts_text(counts: dict[str, int], expected: int | None = None) -> str:
         tail = f" of {expected}" if expected and n < expected else ""
         return f"n = {n}{tail} seeds per arm"
     return "n per arm: " + ", ".join(f"{k} {v}" for k, v in counts.items())
+
+
+def _without_seeds(spec: dict) -> tuple:
+    grids = [{k: v for k, v in g.items() if k != "seed"} for g in spec["grid"]]
+    return spec["run"], spec["config"], grids
+
+
+def planned_seeds(folder: Path) -> int | None:
+    """Seeds per arm the sweep plans (None when its ``spec.json`` cannot say).
+
+    A sweep run seed-major (``--seeds 5``, then 6, ...) records only the seeds run so far
+    in ``spec.json``; when the folder ran the committed ``validation/sweeps/<name>.toml``
+    (the same run function, config and grid, seeds apart), the plan is that spec's seeds.
+    """
+    try:
+        ran = read_json(folder / "spec.json")
+        seeds = max(len(g["seed"]) for g in ran["grid"])
+        path = SWEEPS / f"{ran['name']}.toml"
+        if path.is_file():
+            plan = resolve_spec(load_spec(path))
+            if _without_seeds(plan) == _without_seeds(ran):
+                seeds = max(seeds, max(len(g["seed"]) for g in plan["grid"]))
+        return seeds
+    except (OSError, KeyError, TypeError, ValueError):
+        return None
 
 
 def seeds_text(n: int) -> str:

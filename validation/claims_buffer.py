@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 import stats
-from _common import FIGURES, bootstrap_ci, pyplot, results_dir, save, write_csv
+from _common import FIGURES, bootstrap_ci, planned_seeds, pyplot, results_dir, save, write_csv
 from _common import error_bars as _err
 from metrics import Run, load_runs, run_metrics
 
@@ -200,7 +200,11 @@ def main(argv: list[str] | None = None) -> int:
         ax.legend(fontsize=8.5, loc="upper right")
     ax.set_xlabel("frozen fraction f = F / N")
     ax.set_ylabel("lifetime (steps)")
-    fig.suptitle("Protocol v1 buffer claims (IDP); intervals BCa, 95 % only for n >= 10", y=1.02)
+    want = planned_seeds(folder)
+    plan = f"{want} seeds planned per arm; " if want else ""
+    fig.suptitle(
+        f"Protocol v1 buffer claims (IDP); {plan}intervals BCa, 95 % only for n >= 10", y=1.02
+    )
     fig.tight_layout()
     path = save(fig, f"{NAME}_buffer")
     print(f"wrote {path}, {NAME}_correlation.csv, {NAME}_stale.csv and {NAME}_frozen.csv")

@@ -35,12 +35,12 @@ import numpy as np
 import stats
 from _common import (
     FIGURES,
-    SWEEPS,
     TASK_TITLES,
     arm_counts_text,
     arm_legend,
     bootstrap_ci,
     moving_average,
+    planned_seeds,
     pyplot,
     quartiles,
     read_json,
@@ -50,8 +50,6 @@ from _common import (
 )
 from comparisons import COLUMNS, compare_arms, family, per_run_rows
 from metrics import load_runs
-
-from refcla.run.spec import load_spec, resolve_spec
 
 NAME = "fig6_v1"
 
@@ -105,31 +103,6 @@ def train_matrix(episodes: list[np.ndarray], window: int, grid: np.ndarray) -> n
     return out
 
 
-def _without_seeds(spec: dict) -> tuple:
-    grids = [{k: v for k, v in g.items() if k != "seed"} for g in spec["grid"]]
-    return spec["run"], spec["config"], grids
-
-
-def expected_seeds(folder: Path) -> int | None:
-    """Seeds per arm the sweep plans (None when its ``spec.json`` cannot say).
-
-    A sweep run seed-major (``--seeds 5``, then 6, ...) records only the seeds run so far
-    in ``spec.json``; when the folder ran the committed ``validation/sweeps/<name>.toml``
-    (the same run function, config and grid, seeds apart), the plan is that spec's seeds.
-    """
-    try:
-        ran = read_json(folder / "spec.json")
-        seeds = max(len(g["seed"]) for g in ran["grid"])
-        path = SWEEPS / f"{ran['name']}.toml"
-        if path.is_file():
-            plan = resolve_spec(load_spec(path))
-            if _without_seeds(plan) == _without_seeds(ran):
-                seeds = max(seeds, max(len(g["seed"]) for g in plan["grid"]))
-        return seeds
-    except (OSError, KeyError, TypeError, ValueError):
-        return None
-
-
 def curve_rows(task: str, label: str, curve: str, xs, matrix) -> list[dict]:
     """Mean, BCa interval, median and quartiles of each column of ``matrix``."""
     mean, lo, hi = bootstrap_ci(matrix)
@@ -176,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         if not arms:
             continue
         counts = {lab: len(rs) for lab, rs in arms.items()}
-        want = expected_seeds(folder)
+        want = planned_seeds(folder)
         config = read_json(folder / "spec.json")["config"]
         every, steps = int(config.get("eval_every", 1000)), int(config.get("steps", 50_000))
         E = min(int(r.episodes.shape[0]) for rs in arms.values() for r in rs)

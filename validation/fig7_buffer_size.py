@@ -30,6 +30,7 @@ from _common import (
     TASK_TITLES,
     bootstrap_ci,
     memory_of,
+    planned_seeds,
     pyplot,
     results_dir,
     save,
@@ -123,9 +124,10 @@ def main(argv: list[str] | None = None) -> int:
                     comparisons.append(dict(keys, versus=versus, M_records=mem, **row))
         title = TASK_TITLES.get(task, task)
         steps = "/".join(f"{n:,}" for n in sorted({int(r.summary["steps"]) for r in runs}))
-        head = (
-            f"{title}, {steps} steps per run, n = {'/'.join(map(str, sorted(ns)))} seeds per point"
-        )
+        want = planned_seeds(folder)
+        of = f" of {want}" if want and ns and max(ns) < want else ""
+        n_text = "/".join(map(str, sorted(ns)))
+        head = f"{title}, {steps} steps per run, n = {n_text}{of} seeds per point"
         axes[0, col].set_title(f"{head}\ntraining return over episodes 1-{E} (paper's metric)")
         axes[0, col].set_ylabel(f"mean training return, episodes 1-{E}")
         axes[1, col].set_title(f"{head}\nrun-mean deterministic evaluation return")
