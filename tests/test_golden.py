@@ -19,7 +19,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from refcla.golden.adapter import AdapterError, ExecClient, PythonClient, Skip, load_adapter
-from refcla.golden.build import library_versions
+from refcla.golden.build import library_versions, platform_fingerprint
 from refcla.golden.format import (
     SCHEMA_VERSION,
     GoldenFormatError,
@@ -31,7 +31,7 @@ from refcla.golden.format import (
     load_schema,
     validate,
 )
-from refcla.golden.generate import GENERATORS, generate, regeneration_drift
+from refcla.golden.generate import GENERATORS, generate, regeneration_drift, shipped_platform
 from refcla.golden.runner import compare, load_cases, run_cases
 from refcla.golden.verify import check_adapter, verify, verify_manifest
 
@@ -103,13 +103,42 @@ def test_regenerating_reproduces_the_shipped_files(tmp_path):
     same_versions = library_versions() == shipped
     if os.environ.get("REFCLA_PINNED") == "1":  # .ci/run's pinned pass: bytes, not rounding
         assert same_versions, f"pinned install {library_versions()} != shipped {shipped}"
-    drift = regeneration_drift(data_dir(), tmp_path, ran_with=library_versions())
-    allowed = {"identical"} if same_versions else {"identical", "within tolerance"}
+    # Another CPU (other SIMD paths, another OpenBLAS kernel) rounds matrix products apart
+    # in the last bit: there, as under other versions, expected outputs within tolerance.
+    same_platform = platform_fingerprint() == shipped_platform()
+    drift = regeneration_drift(
+        data_dir(), tmp_path, ran_with=library_versions(), same_platform=same_platform
+    )
+    strict = same_versions and same_platform
+    allowed = {"identical"} if strict else {"identical", "within tolerance"}
     assert {name: v for name, v in drift.items() if v not in allowed} == {}
     if all(v == "identical" for v in drift.values()):
         assert not extra
         manifest = data_dir() / "MANIFEST.json"
         assert (tmp_path / "MANIFEST.json").read_bytes() == manifest.read_bytes()
+
+
+def test_generated_powers_are_the_decimal_module_s_not_the_cpu_s():
+    """The golden inputs' p**0.6 come from the decimal module (software arithmetic), so
+    their bits do not depend on the CPU: NumPy's float64 ``**`` dispatches to CPU-specific
+    SIMD code, and the masses of two sumtree cases generated on one machine differed in
+    the last bit from a machine without AVX-512 (57 of 1,000 and 46 of 669 values)."""
+    from decimal import Context, Decimal
+
+    from refcla.golden.build import powers
+
+    x = np.array([1e-6, 0.125, 0.3, 0.7677, 1.0, 1.4341952221169318, 3.5, 1e3])
+    ctx = Context(prec=60)
+    want = [float(ctx.power(Decimal(float(v)), Decimal("0.6"))) for v in x]
+    got = powers(x, "0.6")
+    assert got.dtype == np.float64 and got.shape == x.shape
+    assert [v.hex() for v in got] == [v.hex() for v in want]
+    # each is the float64 nearest to the exact power (within half an ulp of it)
+    for v, g in zip(x, got, strict=True):
+        exact = ctx.power(Decimal(float(v)), Decimal("0.6"))
+        assert abs(Decimal(g) - exact) <= Decimal(np.spacing(g)) / 2
+    with pytest.raises(ValueError, match="positive"):
+        powers(np.array([0.5, 0.0]), "0.6")
 
 
 def test_the_recorded_manifest_digest_is_what_generate_writes():
@@ -119,10 +148,35 @@ def test_the_recorded_manifest_digest_is_what_generate_writes():
     from refcla.golden.generate import SHIPPED_MODULE, shipped_module_text
 
     digest = sha256_file(data_dir() / "MANIFEST.json")
-    assert SHIPPED_MODULE.read_text(encoding="utf-8") == shipped_module_text(digest)
+    recorded = shipped_platform()
+    assert SHIPPED_MODULE.read_text(encoding="utf-8") == shipped_module_text(digest, recorded)
     assert verify_manifest(expect_manifest_sha256=digest)
     with pytest.raises(GoldenFormatError, match="refcla golden generate --out"):
         verify_manifest(expect_manifest_sha256="0" * 64)
+
+
+def test_the_platform_fingerprint_names_the_machine_simd_and_blas_kernel():
+    """The fingerprint that decides whether regeneration must be byte-identical."""
+    import platform
+
+    here = platform_fingerprint()
+    assert here == platform_fingerprint()  # a property of the machine, not of the call
+    assert here.startswith(platform.machine() + "; NumPy CPU features: ")
+    assert "; OpenBLAS core: " in here and not here.endswith("core: ")
+    recorded = shipped_platform()
+    assert recorded is None or recorded.count(";") == 2
+
+
+@pytest.mark.parametrize("where", [None, "x86_64; short", "a; " + "FEATURE " * 40 + "; b"])
+def test_the_shipped_module_records_the_platform_as_python_the_linters_accept(where):
+    from refcla.golden.generate import shipped_module_text
+
+    text = shipped_module_text("ab" * 32, where)
+    space: dict = {}
+    exec(compile(text, "_shipped.py", "exec"), space)  # our own generated source
+    assert space["SHIPPED_PLATFORM"] == where
+    assert max(len(line) for line in text.splitlines()) <= 100
+    assert "'" not in text.split('"""')[-1]  # double quotes, as ruff format writes them
 
 
 def _toleranced_float_output() -> tuple[str, dict, int, int, str]:
@@ -148,17 +202,20 @@ def test_regeneration_drift_tells_rounding_from_a_changed_generator(tmp_path):
     x = decode(original)
     stamp = doc["generator_versions"]
 
-    def drift(scale: float, versions: dict) -> str:
+    def drift(scale: float, versions: dict, same_platform: bool = True) -> str:
         doc["generator_versions"] = versions
         test["expected"][key] = encode(x + scale * (test["atol"] + test["rtol"] * np.abs(x)))
         (new / name).write_text(dumps(doc), encoding="utf-8")
-        return regeneration_drift(data_dir(), new)[name]
+        return regeneration_drift(data_dir(), new, same_platform=same_platform)[name]
 
     other = {**stamp, "numpy": "0.0.0"}
     # A rounding difference inside the tolerance, under other versions: accepted.
     assert drift(0.25, other) == "within tolerance"
-    # The same difference under the same versions is a change of the generator.
-    assert "versions agree" in drift(0.25, stamp)
+    # The same difference under the same versions is a change of the generator...
+    assert "versions and platform agree" in drift(0.25, stamp)
+    # ... unless it ran on another platform (CPU features, BLAS kernel): rounding again.
+    assert drift(0.25, stamp, same_platform=False) == "within tolerance"
+    assert drift(4.0, stamp, same_platform=False).startswith("tcId ")
     # Outside the tolerance, or a changed input, is reported whatever the versions.
     assert drift(4.0, other).startswith("tcId ")
     test["comment"] += " (edited)"
@@ -170,9 +227,29 @@ def test_regeneration_drift_tells_rounding_from_a_changed_generator(tmp_path):
 @pytest.mark.slow
 @pytest.mark.skipif(not SLOW, reason="set REFCLA_GOLDEN_SLOW=1 (and OPENBLAS_NUM_THREADS=1)")
 def test_end_to_end_regression():
+    from refcla.golden.verify import _not_reproducible_here
+
+    if any(_not_reproducible_here(data_dir() / f"{u}.json") for u in _SLOW_UNITS):
+        pytest.skip("the bit-exact run was generated with other versions or on another platform")
     report = verify(units=sorted(_SLOW_UNITS), include_slow=True)
     assert report.ok, report.format_table()
     assert report.counts()["pass"] == len(report.results) >= 1
+
+
+def test_the_bit_exact_run_is_n_a_with_its_reason_on_another_platform(monkeypatch):
+    """On a CPU other than the one that generated it (here: a fingerprint that differs),
+    the slow bit-exact training case is n/a and says why, instead of an unexplained FAIL;
+    it is not run (so this test is fast). The other cases still run and pass."""
+    from refcla.golden import build
+
+    monkeypatch.setattr(build, "platform_fingerprint", lambda: "another machine")
+    report = verify(units=sorted(_SLOW_UNITS | {"sumtree"}), include_slow=True)
+    slow = [r for r in report.results if r.case.slow]
+    assert slow and all(r.status == "n/a" for r in slow)
+    assert all("another platform" in r.detail and "here: another machine" in r.detail for r in slow)
+    others = [r for r in report.results if not r.case.slow]
+    assert others and all(r.status == "pass" for r in others)
+    assert report.ok
 
 
 # --------------------------------------------------------------------------- adapters

@@ -6,11 +6,14 @@ inputs, so the shipped expectations are exactly what refcla answers. ``Draws`` m
 the inputs: a SplitMix64 stream (pure integer arithmetic, identical on every platform
 and NumPy version), uniforms on the 2^-53 grid and normals quantised to 2^-32, so that
 regenerating the files gives the same bytes everywhere the library versions agree.
+``powers`` raises inputs to a fractional power in software (the ``decimal`` module), not
+with NumPy's ``**``, whose float64 result depends on the CPU's SIMD code in the last bit.
 """
 
 from __future__ import annotations
 
 import math
+from decimal import Context, Decimal
 from typing import Any
 
 import numpy as np
@@ -18,7 +21,15 @@ import numpy as np
 from refcla.golden.conventions import case_conventions
 from refcla.golden.format import SCHEMA_VERSION, encode
 
-__all__ = ["CaseFile", "Group", "Draws", "GENERATED_BY", "library_versions"]
+__all__ = [
+    "CaseFile",
+    "Group",
+    "Draws",
+    "GENERATED_BY",
+    "library_versions",
+    "platform_fingerprint",
+    "powers",
+]
 
 #: The ``generated_by`` header of every file.
 GENERATED_BY = {
@@ -43,6 +54,61 @@ def library_versions() -> dict[str, str]:
         "numba": numba.__version__,
         "mujoco": mujoco.__version__,
     }
+
+
+def _blas_core() -> str:
+    """The kernel family NumPy's bundled OpenBLAS chose for this CPU ("Haswell", ...)."""
+    import ctypes
+    import glob
+    import os
+
+    libs = os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs")
+    for path in sorted(glob.glob(os.path.join(libs, "*openblas*"))):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in ("scipy_openblas_get_corename64_", "openblas_get_corename64_"):
+            get = getattr(lib, name, None)
+            if get is not None:
+                get.restype = ctypes.c_char_p
+                return get().decode()
+    return "unknown"
+
+
+def platform_fingerprint() -> str:
+    """What, besides the library versions, sets the last bits of a matrix product here.
+
+    The machine, the CPU features NumPy detects (its SIMD code paths) and the kernel
+    family its bundled OpenBLAS picked: the same versions give the same bytes on the same
+    fingerprint, but two CPUs (AVX-512 or not, say) round some matrix products apart in
+    the last bit. ``generate`` records it in ``_shipped.py``; the regeneration test
+    demands byte identity only where both versions and fingerprint agree (decision G4).
+    """
+    import platform
+
+    from numpy._core._multiarray_umath import __cpu_features__
+
+    simd = " ".join(sorted(k for k, on in __cpu_features__.items() if on))
+    return f"{platform.machine()}; NumPy CPU features: {simd}; OpenBLAS core: {_blas_core()}"
+
+
+def powers(x: np.ndarray, exponent: str) -> np.ndarray:
+    """``x ** exponent`` element-wise for positive ``x``, the same bits on every machine.
+
+    Each power is taken to 40 significant digits by the ``decimal`` module (software
+    arithmetic, identical everywhere) and rounded once to float64. NumPy's float64 ``**``
+    would not do: it dispatches to CPU-specific SIMD code (AVX-512 or not), whose results
+    differ in the last bit, and a golden input must not depend on the machine that
+    generated it. ``exponent`` is a decimal string (``"0.6"``), so it is exact.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if not np.all(x > 0) or not np.all(np.isfinite(x)):
+        raise ValueError("powers needs positive finite x")
+    ctx, e = Context(prec=40), Decimal(exponent)
+    return np.array([float(ctx.power(Decimal(float(v)), e)) for v in x.reshape(-1)]).reshape(
+        x.shape
+    )
 
 
 class Draws:

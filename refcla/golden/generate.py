@@ -12,16 +12,19 @@ shipped files were made with (``generator_versions``; the exact set is pinned in
 generators apart from a dependency's rounding: every file's case content (inputs, flags,
 tolerances, comments) must be identical, and each expected output must agree within its
 case's own tolerance; byte identity is demanded only where the versions agree
-(decision G19).
+(decision G19) and the platform is the one that generated the shipped files (its
+:func:`~refcla.golden.build.platform_fingerprint`, recorded in ``_shipped.py``: CPUs with
+other SIMD or BLAS kernels round matrix products apart in the last bit; decision G4).
 """
 
 from __future__ import annotations
 
 import importlib
+import json
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from refcla.golden.build import GENERATED_BY, CaseFile, library_versions
+from refcla.golden.build import GENERATED_BY, CaseFile, library_versions, platform_fingerprint
 from refcla.golden.format import (
     MANIFEST_SCHEMA,
     data_dir,
@@ -40,6 +43,7 @@ __all__ = [
     "regeneration_drift",
     "SHIPPED_MODULE",
     "shipped_module_text",
+    "shipped_platform",
 ]
 
 #: unit -> "module:function" of its generator, in the order the files are written.
@@ -154,7 +158,11 @@ def _generate(
     written.append(manifest)
     if out.resolve() == data_dir().resolve():
         # The package's own data: record the manifest's digest in the code (GK4).
-        SHIPPED_MODULE.write_text(shipped_module_text(sha256_file(manifest)), encoding="utf-8")
+        # The platform is recorded only when every unit was regenerated here: files of
+        # another machine's units keep that machine's bits, so its fingerprint stays.
+        where = platform_fingerprint() if set(names) == set(GENERATORS) else shipped_platform()
+        text = shipped_module_text(sha256_file(manifest), where)
+        SHIPPED_MODULE.write_text(text, encoding="utf-8")
         written.append(SHIPPED_MODULE)
         if log is not None:
             log(f"recorded the manifest digest in {SHIPPED_MODULE.name}")
@@ -165,15 +173,44 @@ def _generate(
 SHIPPED_MODULE = package_dir() / "_shipped.py"
 
 
-def shipped_module_text(digest: str) -> str:
-    """The source of ``refcla/golden/_shipped.py`` recording ``digest`` (hex sha256)."""
+def shipped_module_text(digest: str, platform: str | None = None) -> str:
+    """The source of ``refcla/golden/_shipped.py`` recording ``digest`` (hex sha256) and
+    the ``platform`` fingerprint the shipped files were generated on (None: unknown)."""
     return (
         '"""The sha256 of the shipped ``data/MANIFEST.json``: generated, do not edit.\n\n'
         "Written by ``refcla golden generate --out refcla/golden/data``; ``refcla golden\n"
         "verify`` checks the shipped manifest against it, so that editing the case files\n"
-        'together with their manifest is caught (docs/decisions.md#GK4).\n"""\n\n'
+        "together with their manifest is caught (docs/decisions.md#GK4). The platform is\n"
+        "the fingerprint of the machine that generated every file (decision G4).\n"
+        '"""\n\n'
         f'SHIPPED_MANIFEST_SHA256 = "{digest}"\n'
+        f"SHIPPED_PLATFORM = {_string_literal(platform)}\n"
     )
+
+
+def _string_literal(text: str | None) -> str:
+    """``text`` as Python source in the project's format (double quotes, lines <= 100)."""
+    if text is None:
+        return "None"
+    pieces, line = [], ""
+    for word in text.split(" "):
+        if line and len(line) + len(word) + 1 > 80:
+            pieces.append(line + " ")
+            line = word
+        else:
+            line = f"{line} {word}" if line else word
+    pieces.append(line)
+    if len(pieces) == 1:
+        return json.dumps(text)
+    return "(\n" + "".join(f"    {json.dumps(p)}\n" for p in pieces) + ")"
+
+
+def shipped_platform() -> str | None:
+    """The platform fingerprint recorded in ``_shipped.py`` (None when unrecorded)."""
+    from refcla.golden import _shipped
+
+    importlib.reload(_shipped)
+    return getattr(_shipped, "SHIPPED_PLATFORM", None)
 
 
 def _without_expected(doc: dict) -> dict:
@@ -187,16 +224,21 @@ def _without_expected(doc: dict) -> dict:
 
 
 def regeneration_drift(
-    shipped: str | Path, regenerated: str | Path, ran_with: dict[str, str] | None = None
+    shipped: str | Path,
+    regenerated: str | Path,
+    ran_with: dict[str, str] | None = None,
+    same_platform: bool = True,
 ) -> dict[str, str]:
     """Compare the case files of ``regenerated`` with those of ``shipped``, file by file.
 
     ``ran_with`` is the library versions the regeneration ran under (default: the
     regenerated file's own ``generator_versions``; pass the installed versions when the
-    regeneration was stamped with the shipped ones). Returns ``{file name: verdict}``
+    regeneration was stamped with the shipped ones); ``same_platform`` says whether it ran
+    on the platform that generated ``shipped`` (:func:`shipped_platform`). Where versions
+    and platform agree the bytes must too. Returns ``{file name: verdict}``
     for every ``*.json`` case file of ``shipped``: ``"identical"`` (same bytes),
     ``"within tolerance"`` (same case content, every expected output within its case's
-    ``atol``/``rtol``, and the library versions differ) or a one-line reason why the
+    ``atol``/``rtol``, and the library versions or the platform differ) or a one-line reason why the
     regeneration disagrees. The manifest is left out: it only hashes these files.
     """
     from refcla.golden.runner import compare, load_cases
@@ -215,8 +257,8 @@ def regeneration_drift(
             continue
         a, b = read_json(old), read_json(new)
         versions = b.get("generator_versions") if ran_with is None else ran_with
-        if a.get("generator_versions") == versions:
-            verdicts[old.name] = "differs although the library versions agree"
+        if a.get("generator_versions") == versions and same_platform:
+            verdicts[old.name] = "differs although the library versions and platform agree"
             continue
         if _without_expected(a) != _without_expected(b):
             verdicts[old.name] = "case content differs (inputs, flags, tolerances or comments)"

@@ -25,7 +25,7 @@ from refcla.golden.format import (
     sha256_file,
     validate,
 )
-from refcla.golden.runner import Report, load_cases, run_cases
+from refcla.golden.runner import Report, Result, load_cases, run_cases
 
 __all__ = ["SHIPPED", "verify_manifest", "case_files", "verify", "check_adapter"]
 
@@ -143,15 +143,51 @@ def verify(
 
     files = case_files(folder, units)
     client = PythonClient(RefclaAdapter(), name="refcla")
+    shipped = folder is None or _is_shipped(Path(folder))
+    # A slow file is one bit-exact training run: only the versions and the platform that
+    # generated it reproduce it, so elsewhere its cases are n/a with the reason (G4).
+    apart = {p.name: why for p in files if shipped and (why := _not_reproducible_here(p))}
+    cases = list(load_cases(files))
     report = run_cases(
-        client, load_cases(files), include_slow=include_slow, include_refcla_only=True
+        client,
+        [c for c in cases if not (include_slow and c.slow and c.file in apart)],
+        include_slow=include_slow,
+        include_refcla_only=True,
     )
-    if folder is not None and not _is_shipped(Path(folder)):
+    for case in cases:
+        if include_slow and case.slow and case.file in apart:
+            report.results.append(Result(case, "n/a", apart[case.file]))
+    if folder is not None and not shipped:
         report.notes.append(
             f"{folder}: a user-given folder; its MANIFEST.json was not checked against the "
             "digest refcla was built with (the files vouch for themselves)"
         )
     return report
+
+
+def _not_reproducible_here(path: Path) -> str | None:
+    """Why the bit-exact slow file ``path`` cannot be compared here (None: it can)."""
+    from refcla.golden.build import library_versions, platform_fingerprint
+    from refcla.golden.generate import shipped_platform
+
+    doc = read_json(path)
+    if not doc.get("slow", False):
+        return None
+    stamp, here = doc.get("generator_versions"), library_versions()
+    if stamp != here:
+        return (
+            f"a bit-exact training run: generated with {stamp}, installed {here}; it "
+            "reproduces only with the versions and the platform that generated it"
+        )
+    recorded = shipped_platform()
+    if recorded is not None and recorded != platform_fingerprint():
+        return (
+            "a bit-exact training run generated on another platform (another CPU's SIMD "
+            "paths or OpenBLAS kernel round matrix products apart in the last bit, and "
+            f"3,000 steps of training carry that apart); generated on: {recorded}; "
+            f"here: {platform_fingerprint()}"
+        )
+    return None
 
 
 def check_adapter(

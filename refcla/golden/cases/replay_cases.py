@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from refcla.golden.build import CaseFile, Draws
+from refcla.golden.build import CaseFile, Draws, powers
 
 __all__ = ["build_sumtree", "build_sampling", "build_beta", "build_replacement"]
 
@@ -210,7 +210,7 @@ def build_sumtree() -> CaseFile:
     g2 = f.group("sumtree", comment="masses p^alpha of random priorities")
     for cap, k in ((1000, 64), (669, 64)):
         p = np.abs(d.normals(cap)) + 1e-6
-        m = p**0.6
+        m = powers(p, "0.6")  # not p**0.6: NumPy's pow differs by CPU in the last bit
         total = float(np.sum(m))
         g2.add(
             f"capacity {cap}, {k} stratified queries over masses p^0.6",
