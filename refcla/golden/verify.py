@@ -146,16 +146,20 @@ def verify(
     shipped = folder is None or _is_shipped(Path(folder))
     # A slow file is one bit-exact training run: only the versions and the platform that
     # generated it reproduce it, so elsewhere its cases are n/a with the reason (G4).
-    apart = {p.name: why for p in files if shipped and (why := _not_reproducible_here(p))}
+    apart = {
+        p.name: why
+        for p in (files if shipped and include_slow else [])
+        if (why := _not_reproducible_here(p))
+    }
     cases = list(load_cases(files))
     report = run_cases(
         client,
-        [c for c in cases if not (include_slow and c.slow and c.file in apart)],
+        [c for c in cases if not (c.slow and c.file in apart)],
         include_slow=include_slow,
         include_refcla_only=True,
     )
     for case in cases:
-        if include_slow and case.slow and case.file in apart:
+        if case.slow and case.file in apart:
             report.results.append(Result(case, "n/a", apart[case.file]))
     if folder is not None and not shipped:
         report.notes.append(
