@@ -90,3 +90,52 @@ def test_the_campaign_runs_seed_major_and_skips_the_rounds_already_complete(tmp_
     assert again.returncode == 0, again.stderr[-2000:]
     assert not LINE.search(again.stdout + again.stderr)
     assert {p: p.stat().st_mtime_ns for p in results.rglob("spec.json")} == before
+
+
+def test_with_refcla_commit_each_round_is_committed_and_the_tree_left_clean(tmp_path):
+    """REFCLA_COMMIT=1, in a clone of its own: one commit per sweep and round, holding
+    only that sweep's folder, named by the seeds it completes; other changes in the tree
+    stay uncommitted."""
+    if shutil.which("git") is None:
+        pytest.skip("needs git")
+    repo = tmp_path / "clone"
+    (repo / "validation" / "sweeps").mkdir(parents=True)
+    shutil.copy(SCRIPT, repo / "validation" / SCRIPT.name)
+    for name in ("v1_fig7_ip", "v1_buffer_idp"):  # 3 seeds each, to keep the test short
+        text = (ROOT / "validation" / "sweeps" / f"{name}.toml").read_text()
+        assert "\nseeds = 10\n" in text
+        spec = repo / "validation" / "sweeps" / f"{name}.toml"
+        spec.write_text(text.replace("\nseeds = 10\n", "\nseeds = 3\n"))
+    (repo / "notes.txt").write_text("work in progress\n")
+    env = _env(repo / "validation" / "results")
+    env.pop("REFCLA_RESULTS")  # the script's default folder, inside the clone
+    env.update(REFCLA_COMMIT="1", GIT_AUTHOR_NAME="t", GIT_AUTHOR_EMAIL="t@example.org")
+    env.update(GIT_COMMITTER_NAME="t", GIT_COMMITTER_EMAIL="t@example.org")
+
+    def git(*args: str) -> str:
+        return subprocess.run(
+            ["git", *args], cwd=repo, env=env, check=True, capture_output=True, text=True
+        ).stdout
+
+    git("init", "-q")
+    git("add", "validation")
+    git("commit", "-q", "-m", "start")
+    done = subprocess.run(
+        ["bash", str(repo / "validation" / SCRIPT.name), "1", "v1_fig7_ip", "v1_buffer_idp"],
+        cwd=repo,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    subjects = git("log", "--format=%s").splitlines()[::-1][1:]
+    rounds = ["seed 0", "seeds 0-1", "seeds 0-2"]
+    assert subjects == [
+        f"validation: protocol v1 {name}, finished runs ({r})"
+        for r in rounds
+        for name in ("v1_fig7_ip", "v1_buffer_idp")
+    ]
+    for rev in ("HEAD~1", "HEAD"):  # each commit touches its own sweep's folder only
+        touched = git("show", "--name-only", "--format=", rev).split()
+        assert touched and len({Path(p).parts[2] for p in touched}) == 1
+    assert git("status", "--porcelain").splitlines() == ["?? notes.txt"]

@@ -18,6 +18,10 @@
 # REFCLA_SWEEP_ARGS adds options to every sweep, e.g. for a dry run of the pipeline:
 #   REFCLA_RESULTS=/tmp/r REFCLA_SWEEP_ARGS="--set steps=6000 \
 #     --run validation.synthetic_run:synthetic_run" bash validation/run_protocol_v1.sh
+# REFCLA_COMMIT=1 commits each sweep's folder after each round (only that folder, so other
+# work in the tree is left alone): a round returns when all its runs have ended, so only
+# finished runs (and the error.txt of a run that failed twice) are committed; run it in a
+# clone of its own, since the commits go to that clone's current branch.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs="${1:-$(python -c 'import os; print(os.cpu_count())')}"
@@ -38,6 +42,13 @@ round_done() {  # every run of seeds 0 .. $2-1 of sweep $1 has finished (a dry r
     --seeds "$2" "${extra[@]}" --dry-run 2>/dev/null | tail -n 1)
   [[ $line =~ ^([0-9]+)\ runs,\ ([0-9]+)\ complete ]] && [ "${BASH_REMATCH[1]}" = "${BASH_REMATCH[2]}" ]
 }
+commit_round() {  # commit sweep $1's folder after round $2, if anything changed
+  local seeds="seeds 0-$(($2 - 1))"
+  if [ "$2" -eq 1 ]; then seeds="seed 0"; fi
+  git add -- "$results/$1"
+  git diff --cached --quiet -- "$results/$1" ||
+    git commit -q -m "validation: protocol v1 $1, finished runs ($seeds)" -- "$results/$1"
+}
 run_seed_major() {
   local max=0 n s
   for s in "$@"; do n=$(seed_count "$s"); [ "$n" -gt "$max" ] && max=$n; done
@@ -47,6 +58,7 @@ run_seed_major() {
       round_done "$s" "$n" && continue
       python -m refcla.run.sweep "validation/sweeps/$s.toml" --out "$results/$s" \
         --seeds "$n" --jobs "$jobs" --no-progress "${extra[@]}"
+      if [ "${REFCLA_COMMIT:-0}" = 1 ]; then commit_round "$s" "$n"; fi
     done
   done
 }
