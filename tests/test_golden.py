@@ -236,17 +236,26 @@ def test_end_to_end_regression():
     assert report.counts()["pass"] == len(report.results) >= 1
 
 
-def test_the_bit_exact_run_is_n_a_with_its_reason_on_another_platform(monkeypatch):
-    """On a CPU other than the one that generated it (here: a fingerprint that differs),
+@pytest.mark.parametrize("apart", ["platform", "versions"])
+def test_the_bit_exact_run_is_n_a_with_its_reason_on_another_platform(monkeypatch, apart):
+    """On a CPU other than the one that generated it, or under other library versions,
     the slow bit-exact training case is n/a and says why, instead of an unexplained FAIL;
     it is not run (so this test is fast). The other cases still run and pass."""
     from refcla.golden import build
 
-    monkeypatch.setattr(build, "platform_fingerprint", lambda: "another machine")
+    stamp = _shipped_versions()
+    if apart == "platform":  # the shipped versions, another machine
+        monkeypatch.setattr(build, "library_versions", lambda: dict(stamp))
+        monkeypatch.setattr(build, "platform_fingerprint", lambda: "another machine")
+        why = ("another platform", "here: another machine")
+    else:  # this machine, other versions
+        other = {**stamp, "mujoco": "0.0.1"}
+        monkeypatch.setattr(build, "library_versions", lambda: dict(other))
+        why = ("bit-exact training run: generated with", "'mujoco': '0.0.1'")
     report = verify(units=sorted(_SLOW_UNITS | {"sumtree"}), include_slow=True)
     slow = [r for r in report.results if r.case.slow]
     assert slow and all(r.status == "n/a" for r in slow)
-    assert all("another platform" in r.detail and "here: another machine" in r.detail for r in slow)
+    assert all(all(w in r.detail for w in why) for r in slow), [r.detail for r in slow]
     others = [r for r in report.results if not r.case.slow]
     assert others and all(r.status == "pass" for r in others)
     assert report.ok
