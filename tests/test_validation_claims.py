@@ -369,6 +369,24 @@ def test_missing_inputs_give_not_run_rows_with_their_command(ct, tmp_path):
     assert "python validation/fig7_buffer_size.py" in by["fig7.IP"]["measured"]
 
 
+def test_a_single_seed_of_stale_boundaries_shows_no_interval(ct, figures):
+    """With one seed the BCa 'interval' is the value at both ends; the table must not
+    print it as an interval (as the correlation row already does not)."""
+    path = figures / "claims_v1_stale.csv"
+    rows = _rows(path)
+    for r in rows:
+        r["n"] = "1"
+        for col in ("stale_boundaries", "stale_lists", "stale_new"):
+            r[f"{col}_ci_low"] = r[f"{col}_ci_high"] = r[col]
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    row = _by_id(ct, figures)["stale.phi1.IDP"]
+    assert "[" not in row["measured"] and "(no interval, n = 1)" in row["measured"]
+    assert "[" not in row["paper_metric"]
+
+
 def test_a_missing_csv_leaves_the_other_claims_alone(ct, figures):
     (figures / "claims_v1_stale.csv").unlink()
     rows = _by_id(ct, figures)

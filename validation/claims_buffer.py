@@ -201,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     ax.set_xlabel("frozen fraction f = F / N")
     ax.set_ylabel("lifetime (steps)")
     want = planned_seeds(folder)
-    plan = f"{want} seeds planned per arm; " if want else ""
+    plan = f"up to {want} seeds planned per arm; " if want else ""
     fig.suptitle(
         f"Protocol v1 buffer claims (IDP); {plan}intervals BCa, 95 % only for n >= 10", y=1.02
     )

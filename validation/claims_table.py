@@ -741,6 +741,9 @@ def stale_rows(figures: Path) -> list[dict]:
                 else:
                     v, lo, hi = (_float(c[col + s]) for s in ("", "_ci_low", "_ci_high"))
                     p = decimals(v, lo, hi)
+                    if _int(c["n"]) < 2:  # one seed: BCa gives the value at both ends
+                        parts.append(f"N = {size:,}: {number(v, p)} (no interval, n = {c['n']})")
+                        continue
                     parts.append(
                         f"N = {size:,}: {number(v, p)} [{number(lo, p)}, {number(hi, p)}]"
                         f" (n = {c['n']})"
