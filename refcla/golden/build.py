@@ -20,6 +20,7 @@ import numpy as np
 
 from refcla.golden.conventions import case_conventions
 from refcla.golden.format import SCHEMA_VERSION, encode
+from refcla.provenance import library_versions, platform_fingerprint
 
 __all__ = [
     "CaseFile",
@@ -39,58 +40,6 @@ GENERATED_BY = {
 }
 
 _MASK = (1 << 64) - 1
-
-
-def library_versions() -> dict[str, str]:
-    """Versions of refcla, NumPy, Numba and MuJoCo, recorded in every file."""
-    import mujoco
-    import numba
-
-    from refcla import __version__
-
-    return {
-        "refcla": __version__,
-        "numpy": np.__version__,
-        "numba": numba.__version__,
-        "mujoco": mujoco.__version__,
-    }
-
-
-def _blas_core() -> str:
-    """The kernel family NumPy's bundled OpenBLAS chose for this CPU ("Haswell", ...)."""
-    import ctypes
-    import glob
-    import os
-
-    libs = os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs")
-    for path in sorted(glob.glob(os.path.join(libs, "*openblas*"))):
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for name in ("scipy_openblas_get_corename64_", "openblas_get_corename64_"):
-            get = getattr(lib, name, None)
-            if get is not None:
-                get.restype = ctypes.c_char_p
-                return get().decode()
-    return "unknown"
-
-
-def platform_fingerprint() -> str:
-    """What, besides the library versions, sets the last bits of a matrix product here.
-
-    The machine, the CPU features NumPy detects (its SIMD code paths) and the kernel
-    family its bundled OpenBLAS picked: the same versions give the same bytes on the same
-    fingerprint, but two CPUs (AVX-512 or not, say) round some matrix products apart in
-    the last bit. ``generate`` records it in ``_shipped.py``; the regeneration test
-    demands byte identity only where both versions and fingerprint agree (decision G4).
-    """
-    import platform
-
-    from numpy._core._multiarray_umath import __cpu_features__
-
-    simd = " ".join(sorted(k for k, on in __cpu_features__.items() if on))
-    return f"{platform.machine()}; NumPy CPU features: {simd}; OpenBLAS core: {_blas_core()}"
 
 
 def powers(x: np.ndarray, exponent: str) -> np.ndarray:

@@ -13,7 +13,7 @@ generators apart from a dependency's rounding: every file's case content (inputs
 tolerances, comments) must be identical, and each expected output must agree within its
 case's own tolerance; byte identity is demanded only where the versions agree
 (decision G19) and the platform is the one that generated the shipped files (its
-:func:`~refcla.golden.build.platform_fingerprint`, recorded in ``_shipped.py``: CPUs with
+:func:`~refcla.provenance.platform_fingerprint`, recorded in ``_shipped.py``: CPUs with
 other SIMD or BLAS kernels round matrix products apart in the last bit; decision G4).
 """
 
@@ -115,7 +115,7 @@ def generate(
     the package's own data folder, the manifest's digest is also written to
     ``refcla/golden/_shipped.py`` (decision GK4). Existing files of other units in ``out``
     are left alone (and listed in the manifest). ``versions`` is the ``generator_versions`` stamp
-    (default: the installed :func:`~refcla.golden.build.library_versions`); passing the
+    (default: the installed :func:`~refcla.provenance.library_versions`); passing the
     shipped files' stamp lets a regeneration be compared with them byte for byte.
     """
     out = Path(out)
