@@ -71,6 +71,7 @@ def test_train_writes_the_run_folder(finished_run):
             "episodes.csv",
             "eval.csv",
             "lifetimes.npz",
+            "provenance.json",
             "summary.json",
         ]
     )

@@ -38,9 +38,11 @@ Results layout
       eval.csv               one row per (run, evaluation): the same keys, then step,
                              mean_return, min_return, max_return
       runs/<run_id>/         what the run function wrote: config.json, episodes.csv,
-                             eval.csv, lifetimes.npz, summary.json (the checkpoint while
-                             running, or always with keep_checkpoints = true; error.txt
-                             after a failure), and .lock, the writer's lock file
+                             eval.csv, lifetimes.npz, summary.json, provenance.json
+                             (the versions and platform of each start or resume, VA9;
+                             the checkpoint while running, or always with
+                             keep_checkpoints = true; error.txt after a failure), and
+                             .lock, the writer's lock file
 
 Compact results (decision VA1)
 ------------------------------

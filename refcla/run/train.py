@@ -54,6 +54,7 @@ from tqdm import tqdm
 from refcla import __version__, envs
 from refcla.agent import DDPG, OrnsteinUhlenbeck
 from refcla.envs import flat_observation
+from refcla.provenance import run_provenance
 from refcla.replay import BetaSchedule, SegmentedReplay, make_replay, memory
 from refcla.run.checkpoint import (
     TRAIN_STATE_FORMAT,
@@ -72,11 +73,13 @@ __all__ = [
     "CheckpointError",
     "CHECKPOINT_NAME",
     "DivergenceError",
+    "PROVENANCE_NAME",
     "RUN_FILES",
     "TrainConfig",
     "Trainer",
     "check_memory",
     "load_checkpoint",
+    "record_provenance",
     "replay_bytes",
     "save_checkpoint",
     "train",
@@ -85,6 +88,10 @@ __all__ = [
 #: File name of a run folder's checkpoint (the sweep runner resumes from it too).
 CHECKPOINT_NAME = "checkpoint.npz"
 
+#: File name of a run folder's provenance: the versions and platform of each start or
+#: resume (decision VA9).
+PROVENANCE_NAME = "provenance.json"
+
 #: Files a run writes into its folder (``--overwrite`` removes exactly these; decision CK4).
 RUN_FILES = (
     "config.json",
@@ -92,6 +99,8 @@ RUN_FILES = (
     "eval.csv",
     "lifetimes.npz",
     "summary.json",
+    PROVENANCE_NAME,
+    PROVENANCE_NAME + ".tmp",
     CHECKPOINT_NAME,
     CHECKPOINT_NAME + ".tmp",
     "checkpoint.pkl",  # refcla 0.1
@@ -150,6 +159,29 @@ def check_memory(config: TrainConfig) -> None:
             f"capacity {config.resolved_capacity()} needs {_gib(need)} of replay memory, "
             f"more than the {_gib(have)} available"
         )
+
+
+def record_provenance(out_dir: Path, step: int) -> None:
+    """Append this process's versions and platform to ``out_dir/provenance.json``.
+
+    One record per start (``from_step`` 0, which replaces the records of an earlier
+    attempt) or resume (``from_step`` the step the run continues from) of a run, so a run
+    that was trained on two machines names both (decision VA9). Written to a temporary
+    file and renamed into place; an unreadable file of an earlier attempt starts a new list.
+    """
+    path = out_dir / PROVENANCE_NAME
+    starts: list = []
+    if step > 0:
+        try:
+            old = json.loads(path.read_text())
+            if isinstance(old, dict) and isinstance(old.get("starts"), list):
+                starts = old["starts"]
+        except (OSError, ValueError):
+            starts = []
+    starts.append({"from_step": int(step), **run_provenance()})
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps({"starts": starts}, indent=2) + "\n")
+    os.replace(tmp, path)
 
 
 def _gib(n: int) -> str:
@@ -336,6 +368,7 @@ class Trainer:
             if c.notes():
                 record["notes"] = c.notes()
             (out_dir / "config.json").write_text(json.dumps(record, indent=2) + "\n")
+            record_provenance(out_dir, self.t)
         logs = CsvLogs(out_dir, self.log) if out_dir is not None else None
         bar = None
         if progress:
